@@ -1,0 +1,90 @@
+"""The attitude-controller role: parameters and the one interface every `mode` implements.
+
+An attitude controller turns the attitude command (roll_d, pitch_d, yaw_d, T) of the flatness
+converter into body torques; the rotor mixer (quad_sim.rotor) then gives the rotor speeds. A new
+attitude controller is one new module and one line in
+``quad_mrac.attitude_controllers.ATTITUDE_CONTROLLERS``.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from quad_msgs_py.parameters import spec
+from quad_mrac.position_controller_template import NeuralNetworkParams, ReferenceModelParams
+from quad_sim.vehicle_params import RotorParams
+
+ATTITUDE_MODES = ("mrac_nn", "pid")
+
+
+@dataclass
+class AttitudeMracParams:
+    """Our attitude MRAC in the article's style (its reference [4] is not available to us):
+    per-angle reference model (12), baseline (17) from the nominal inertia, NN (13) with laws (21).
+    Values are ours: a reference model 5x faster than the position loop's omega_n = 5 rad/s."""
+    reference_model: ReferenceModelParams = spec(
+        default_factory=lambda: ReferenceModelParams(omega_n=25.0, damping=1.0))
+    nn: NeuralNetworkParams = spec(
+        default_factory=lambda: NeuralNetworkParams(hidden=20, gamma_w=50.0, gamma_v=1.0,
+                                                    init="random", init_scale=0.1))
+    lyapunov_q: float = spec(1.0, exclusive_minimum=0.0)  # Q = lyapunov_q I_6 [-]
+
+
+@dataclass
+class AttitudePidParams:
+    """ParrotMinidroneHover attitude loop (classic layout), ENU/FLU signs.
+
+    Values: ../shared/reference/parrot_mambo.md (MathWorks' controllerVars.m)."""
+    kp_roll: float = spec(0.01, minimum=0.0)  # [N m/rad]
+    ki_roll: float = spec(0.01, minimum=0.0)  # [N m/(rad s)]
+    kd_roll: float = spec(0.0028, minimum=0.0)  # on the body rate p [N m/(rad/s)]
+    kp_pitch: float = spec(0.013, minimum=0.0)  # [N m/rad]
+    ki_pitch: float = spec(0.01, minimum=0.0)  # [N m/(rad s)]
+    kd_pitch: float = spec(0.002, minimum=0.0)  # on the body rate q [N m/(rad/s)]
+    integrator_limit: float = spec(2.0, minimum=0.0)  # clamp of the integrator state [rad s]
+    integrator_leak: float = spec(0.001, minimum=0.0)  # integrator input e - leak * state [1/s]
+    kp_yaw: float = spec(0.004, minimum=0.0)  # [N m/rad]
+    kd_yaw: float = spec(0.0012, minimum=0.0)  # on the body rate r [N m/(rad/s)]
+
+
+@dataclass
+class AttitudeControllerParams:
+    """Parameters of the `attitude_controller` node."""
+    mode: str = spec("mrac_nn", choices=ATTITUDE_MODES)
+    attitude_rate: float = spec(1000.0, exclusive_minimum=0.0)  # attitude loop and lockstep rate [Hz]
+    nominal_inertia: tuple[float, ...] = spec((2.9e-5, 3.585e-5, 5.0e-5), exclusive_minimum=0.0,
+                                              length=3)  # I_bar diagonal known to the controller [kg m^2]
+    mrac: AttitudeMracParams = spec(default_factory=AttitudeMracParams)
+    pid: AttitudePidParams = spec(default_factory=AttitudePidParams)
+    rotor: RotorParams = spec(default_factory=RotorParams)  # geometry and limits the mixer assumes
+
+
+@dataclass
+class AttitudeTelemetry:
+    """What an attitude controller exposes per tick (views of its internal arrays)."""
+    torque: np.ndarray  # commanded body torques tau_roll, tau_pitch, tau_yaw (FLU) [N m]
+    x_ref: np.ndarray  # reference-model state (6): roll, droll, pitch, dpitch, yaw, dyaw; zeros for pid
+    delta_hat: np.ndarray  # NN output (3) [rad/s^2]; zeros for pid
+
+
+class AttitudeController(ABC):
+    """An attitude control law: measured state and attitude command in, body torques out."""
+
+    mode: ClassVar[str]
+
+    def __init__(self, params: AttitudeControllerParams) -> None:
+        self.params = params
+        self.dt = 1.0 / params.attitude_rate  # controller step [s]
+
+    @abstractmethod
+    def update(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
+        """One step. state: 12-vector (quad_sim.state); command: (roll_d, pitch_d, yaw_d, T).
+
+        Returns the body torques (3,) [N m] (a view, valid until the next call)."""
+
+    @abstractmethod
+    def telemetry(self) -> AttitudeTelemetry:
+        """Diagnostics of the last step."""

@@ -1,0 +1,118 @@
+"""The position-controller role: its parameters and the one interface every `mode` implements.
+
+A new position controller is one new module with a subclass of :class:`PositionController` and one
+line in ``quad_mrac.position_controllers.POSITION_CONTROLLERS``.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from quad_msgs_py.parameters import ParameterError, spec
+
+POSITION_MODES = ("baseline", "case1", "case2", "pid", "pid_nn")
+
+
+@dataclass
+class ReferenceModelParams:
+    """Second-order reference model per axis, eq (12)."""
+    omega_n: float = spec(5.0, exclusive_minimum=0.0)  # natural frequency omega_n [rad/s]
+    damping: float = spec(1.1, exclusive_minimum=0.0)  # damping ratio (the article's gamma) [-]
+
+
+@dataclass
+class NeuralNetworkParams:
+    """NN compensator (13) and its adaptive laws (21)/(22). Defaults: the article, section 3.3."""
+    hidden: int = spec(50, minimum=1)  # N2, number of hidden neurons [-]
+    gamma_w: float = spec(10.0, minimum=0.0)  # Gamma_w = gamma_w I, output-layer adaptive gain [-]
+    gamma_v: float = spec(1e-8, minimum=0.0)  # Gamma_v = gamma_v I, hidden-layer adaptive gain [-]
+    sigma_w: float = spec(1e-3, minimum=0.0)  # sigma-modification of W [-]
+    sigma_v: float = spec(1e-3, minimum=0.0)  # sigma-modification of V [-]
+    # V(0), W(0): "zeros" as in the article; "random": uniform in +-init_scale from `seed` (ours,
+    # breaks the symmetry that keeps all hidden units identical when V(0) = 0).
+    init: str = spec("zeros", choices=("zeros", "random"))
+    init_scale: float = spec(0.1, minimum=0.0)  # half-width of the random initial weights [-]
+    seed: int = spec(0, minimum=0)  # seed of the random initial weights [-]
+
+
+@dataclass
+class AdaptiveBaselineParams:
+    """Case II adjustable baseline (18) with the law (22)."""
+    gamma_theta: float = spec(100.0, minimum=0.0)  # Gamma_theta = gamma_theta I_9 [-]
+    sigma_theta: float = spec(1e-5, minimum=0.0)  # sigma-modification of theta [-]
+    # theta(0): "zero" (the article's first Case II run, Figs 9-10) or "baseline" = [k_x k_r] (Figs 11-12)
+    initial_gains: str = spec("zero", choices=("zero", "baseline"))
+    # Sign of the sigma term in (22): "printed" = -Gamma[w e'PB - sigma theta] exactly as printed
+    # (an anti-leakage); "stabilizing" = -Gamma[w e'PB + sigma theta], what the proof needs.
+    leakage_sign: str = spec("printed", choices=("printed", "stabilizing"))
+
+
+@dataclass
+class PositionPidParams:
+    """ParrotMinidroneHover position and altitude loops (classic layout), in our ENU frame.
+
+    Values: ../shared/reference/parrot_mambo.md (MathWorks' controllerVars.m)."""
+    kp_xy: float = spec(0.24, minimum=0.0)  # tilt per heading-frame position error [rad/m]
+    kd_xy: float = spec(0.1, minimum=0.0)  # tilt per heading-frame velocity [rad/(m/s)]
+    xy_error_limit: float = spec(3.0, exclusive_minimum=0.0)  # saturation of the XY error [m]
+    kp_z: float = spec(0.8, minimum=0.0)  # thrust per altitude error [N/m]
+    kd_z: float = spec(0.3, minimum=0.0)  # thrust per vertical speed [N/(m/s)]
+    # Mass of the PID's gravity feed-forward w0 = m g. The article does not say which mass it fed
+    # the PID; default: the Mambo's true 0.063 kg, for which MathWorks set the gains.
+    mass: float = spec(0.063, exclusive_minimum=0.0)  # [kg]
+    thrust_limit: float = spec(1.20204, exclusive_minimum=0.0)  # total thrust saturation [N]
+
+
+@dataclass
+class PositionControllerParams:
+    """Parameters of the `position_controller` node."""
+    mode: str = spec("case1", choices=POSITION_MODES)
+    position_rate: float = spec(1000.0, exclusive_minimum=0.0)  # position loop rate [Hz]
+    nominal_mass: float = spec(0.0315, exclusive_minimum=0.0)  # m_bar known to the controller [kg]
+    gravity: float = spec(9.81, exclusive_minimum=0.0)  # g [m/s^2]
+    lyapunov_q: float = spec(1.0, exclusive_minimum=0.0)  # Q = lyapunov_q I_6 of A_ref'P + P A_ref = -Q [-]
+    reference_model: ReferenceModelParams = spec(default_factory=ReferenceModelParams)
+    nn: NeuralNetworkParams = spec(default_factory=NeuralNetworkParams)
+    case2: AdaptiveBaselineParams = spec(default_factory=AdaptiveBaselineParams)
+    pid: PositionPidParams = spec(default_factory=PositionPidParams)
+
+    def validate(self, node: str) -> None:
+        """Cross-field checks (single fields are checked by their spec)."""
+        if self.nn.init == "random" and self.nn.init_scale == 0.0:
+            raise ParameterError(node, "nn.init_scale", 0.0, "> 0 when nn.init is 'random'")
+
+
+@dataclass
+class PositionTelemetry:
+    """What a position controller exposes per tick (views of its internal arrays)."""
+    delta_hat: np.ndarray  # Delta_hat of eq (13), world frame [m/s^2]; zeros without NN
+    x_ref: np.ndarray  # reference-model state (6): X, dX, Y, dY, Z, dZ [m, m/s]; zeros without one
+    e_ref: np.ndarray  # x_p - x_ref [m, m/s]
+    w_norm: float  # ||W_hat||_F
+    v_norm: float  # ||V_hat||_F
+    theta: np.ndarray  # Case II gains theta_hat (9x3, row-major flattened); empty otherwise
+
+
+class PositionController(ABC):
+    """A position control law: measured state and reference in, u = (u_x, u_y, u_z) of eq (11) out."""
+
+    mode: ClassVar[str]
+
+    def __init__(self, params: PositionControllerParams) -> None:
+        self.params = params
+        self.dt = 1.0 / params.position_rate  # controller step [s]
+
+    @abstractmethod
+    def update(self, state: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        """One control step at the position rate.
+
+        state: the 12-vector of quad_sim.state (measured odometry); reference: the 10-vector of
+        quad_sim.state (REF_*). Returns u (3,) [m/s^2], world frame (a view, valid until the next call).
+        """
+
+    @abstractmethod
+    def telemetry(self) -> PositionTelemetry:
+        """Diagnostics of the last step."""

@@ -1,0 +1,1 @@
+"""quad_msgs_py."""

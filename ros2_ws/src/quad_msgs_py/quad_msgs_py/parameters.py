@@ -1,0 +1,228 @@
+"""Node parameters: dataclasses <-> flat ROS 2 parameter dictionaries, with validation.
+
+Every node's parameters are one dataclass (units in the field comments). Nested dataclasses become
+dotted ROS parameter names (``nn.hidden``), exactly as rcl flattens nested YAML. The same functions
+serve the rclpy nodes (declared parameters) and the offline runner (the YAML file itself), so a
+config means the same thing in both, and a bad value gives the same message in both.
+
+Validation rules live in field metadata, built with :func:`spec`: ``choices``, ``minimum``,
+``maximum``, ``exclusive_minimum``, ``length``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import typing
+from dataclasses import MISSING, fields, is_dataclass
+from pathlib import Path
+from typing import Any, Mapping, TypeVar
+
+import yaml
+
+T = TypeVar("T")
+WILDCARD = "/**"
+
+
+class ParameterError(ValueError):
+    """A parameter value a node refuses: names the node, the parameter, the value and what is allowed."""
+
+    def __init__(self, node: str, name: str, value: Any, allowed: str) -> None:
+        self.node, self.name, self.value, self.allowed = node, name, value, allowed
+        super().__init__(f"{node}: parameter '{name}' = {value!r} is invalid; allowed: {allowed}")
+
+
+class ConfigError(ValueError):
+    """A config file that cannot be used (missing, malformed, unknown node name...)."""
+
+
+def spec(default: Any = MISSING, *, default_factory: Any = MISSING, choices: tuple | None = None,
+         minimum: float | None = None, maximum: float | None = None,
+         exclusive_minimum: float | None = None, length: int | None = None) -> Any:
+    """A dataclass field with validation metadata."""
+    meta = {k: v for k, v in dict(choices=choices, minimum=minimum, maximum=maximum,
+                                  exclusive_minimum=exclusive_minimum, length=length).items()
+            if v is not None}
+    if default_factory is not MISSING:
+        return dataclasses.field(default_factory=default_factory, metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def _field_types(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
+    """Dataclass instance -> {dotted name: ROS-compatible value} (tuples become lists)."""
+    out: dict[str, Any] = {}
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        name = prefix + f.name
+        if is_dataclass(value):
+            out.update(flatten(value, name + "."))
+        elif isinstance(value, tuple):
+            out[name] = list(value)
+        else:
+            out[name] = value
+    return out
+
+
+def _describe(f: dataclasses.Field, typ: Any) -> str:
+    meta = f.metadata
+    if "choices" in meta:
+        return " | ".join(str(c) for c in meta["choices"])
+    parts = [getattr(typ, "__name__", str(typ))]
+    if "exclusive_minimum" in meta:
+        parts.append(f"> {meta['exclusive_minimum']}")
+    if "minimum" in meta:
+        parts.append(f">= {meta['minimum']}")
+    if "maximum" in meta:
+        parts.append(f"<= {meta['maximum']}")
+    if "length" in meta:
+        parts.append(f"of length {meta['length']}")
+    return " ".join(parts)
+
+
+def _coerce_scalar(value: Any, typ: type) -> Any:
+    if typ is bool:
+        if isinstance(value, bool):
+            return value
+        raise TypeError
+    if typ is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise TypeError
+        return value
+    if typ is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise TypeError
+        value = float(value)
+        if not math.isfinite(value):
+            raise TypeError
+        return value
+    if typ is str:
+        if not isinstance(value, str):
+            raise TypeError
+        return value
+    raise TypeError
+
+
+def _coerce(value: Any, typ: Any) -> Any:
+    origin = typing.get_origin(typ)
+    if origin is tuple:
+        (item,) = {a for a in typing.get_args(typ) if a is not Ellipsis}
+        if not isinstance(value, (list, tuple)):
+            raise TypeError
+        return tuple(_coerce_scalar(v, item) for v in value)
+    return _coerce_scalar(value, typ)
+
+
+def _check(node: str, name: str, f: dataclasses.Field, typ: Any, value: Any) -> Any:
+    try:
+        value = _coerce(value, typ)
+    except (TypeError, ValueError):
+        raise ParameterError(node, name, value, _describe(f, typ)) from None
+    meta = f.metadata
+    items = value if isinstance(value, tuple) else (value,)
+    if "length" in meta and len(items) != meta["length"]:
+        raise ParameterError(node, name, value, _describe(f, typ))
+    for v in items:
+        bad = (("choices" in meta and v not in meta["choices"])
+               or ("minimum" in meta and v < meta["minimum"])
+               or ("maximum" in meta and v > meta["maximum"])
+               or ("exclusive_minimum" in meta and v <= meta["exclusive_minimum"]))
+        if bad:
+            raise ParameterError(node, name, value, _describe(f, typ))
+    return value
+
+
+def from_flat(cls: type[T], values: Mapping[str, Any], node: str, prefix: str = "") -> T:
+    """Build ``cls`` from a flat {dotted name: value} mapping; unknown names are an error."""
+    known = set(flatten(cls()).keys()) if not prefix else None
+    if known is not None:
+        unknown = sorted(set(values) - known)
+        if unknown:
+            raise ParameterError(node, unknown[0], values[unknown[0]],
+                                 "one of the declared parameters: " + ", ".join(sorted(known)))
+    hints = _field_types(cls)
+    kwargs: dict[str, Any] = {}
+    for f in fields(cls):
+        name = prefix + f.name
+        typ = hints[f.name]
+        if is_dataclass(typ):
+            kwargs[f.name] = from_flat(typ, values, node, name + ".")
+        elif name in values:
+            kwargs[f.name] = _check(node, name, f, typ, values[name])
+    obj = cls(**kwargs)
+    validate = getattr(obj, "validate", None)
+    if validate is not None and not prefix:
+        validate(node)
+    return obj
+
+
+def _flatten_yaml(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in tree.items():
+        name = f"{prefix}{key}"
+        if isinstance(value, Mapping):
+            out.update(_flatten_yaml(value, name + "."))
+        else:
+            out[name] = value
+    return out
+
+
+def load_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
+    """Read a ROS 2 parameter YAML file: {node name: {dotted param: value}}.
+
+    ``/**`` entries apply to every node; a node's own entry wins (as in rcl).
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file not found: {path}")
+    try:
+        tree = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"config file {path} is not valid YAML: {exc}".splitlines()[0]) from None
+    if not isinstance(tree, Mapping):
+        raise ConfigError(f"config file {path}: expected a mapping of node names, got {type(tree).__name__}")
+    out: dict[str, dict[str, Any]] = {}
+    for node, body in tree.items():
+        if not isinstance(body, Mapping) or "ros__parameters" not in body:
+            raise ConfigError(f"config file {path}: entry '{node}' has no 'ros__parameters' mapping")
+        params = body["ros__parameters"]
+        if not isinstance(params, Mapping):
+            raise ConfigError(f"config file {path}: '{node}.ros__parameters' is not a mapping")
+        out[str(node) if node == WILDCARD else str(node).lstrip("/")] = _flatten_yaml(params)
+    return out
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """``NODE.PARAM=VALUE`` (VALUE in YAML syntax) -> (node, dotted param, value)."""
+    if "=" not in text or "." not in text.split("=", 1)[0]:
+        raise ConfigError(f"--set expects NODE.PARAM=VALUE, got {text!r}")
+    key, raw = text.split("=", 1)
+    node, param = key.split(".", 1)
+    try:
+        value = yaml.safe_load(raw) if raw != "" else ""
+    except yaml.YAMLError:
+        value = raw
+    return node, param, value
+
+
+def node_params(config: Mapping[str, Mapping[str, Any]], node: str, cls: type,
+                known_nodes: typing.Iterable[str], overrides: typing.Iterable[str] = ()) -> dict[str, Any]:
+    """The flat parameters node ``node`` (parameter dataclass ``cls``) gets from a loaded config
+    plus ``--set`` overrides. ``/**`` entries the node does not declare are ignored, as in rcl."""
+    known = set(known_nodes)
+    for name in config:
+        if name != WILDCARD and name not in known:
+            raise ConfigError(f"config names an unknown node '{name}'; nodes are: {', '.join(sorted(known))}")
+    declared = set(flatten(cls()).keys())
+    values = {k: v for k, v in config.get(WILDCARD, {}).items() if k in declared}
+    values.update(config.get(node, {}))
+    for text in overrides:
+        o_node, param, value = parse_override(text)
+        if o_node not in known:
+            raise ConfigError(f"--set {text}: unknown node '{o_node}'; nodes are: {', '.join(sorted(known))}")
+        if o_node == node:
+            values[param] = value
+    return values
+

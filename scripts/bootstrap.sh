@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Creates .venv/ in the repository root (idempotent) with the pinned dependencies and the three
+# ROS 2 packages installed in editable mode. Every other script runs with .venv/bin/python.
+set -euo pipefail
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+venv="$root/.venv"
+python="${PYTHON:-python3}"
+stamp="$venv/.bootstrap-stamp"
+want="$(cat "$root/requirements.txt" "$root"/ros2_ws/src/*/setup.py | sha256sum | cut -d' ' -f1)"
+if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ]; then
+  exit 0
+fi
+if [ ! -x "$venv/bin/python" ]; then
+  echo "[bootstrap] creating $venv with $($python --version)" >&2
+  "$python" -m venv "$venv"
+fi
+echo "[bootstrap] installing pinned requirements (about a minute on a fresh machine)" >&2
+pip_install() {
+  # This machine's pip configuration warns about absent local indexes on every package: hide those lines.
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "$@" 2>&1 \
+    | { grep -v "^WARNING: Location 'file:" || true; }
+  return "${PIPESTATUS[0]}"
+}
+pip_install -r "$root/requirements.txt"
+pip_install --no-deps -e "$root/ros2_ws/src/quad_msgs_py" -e "$root/ros2_ws/src/quad_sim" \
+  -e "$root/ros2_ws/src/quad_mrac"
+echo "$want" > "$stamp"
+echo "[bootstrap] ready: $venv" >&2

@@ -1,0 +1,63 @@
+"""quad_msgs_py.parameters: the same config means the same thing to nodes and the offline runner."""
+import pytest
+
+from quad_msgs_py.parameters import (ConfigError, ParameterError, flatten, from_flat, load_params_file,
+                                     node_params, parse_override)
+from quad_mrac.position_controller_template import PositionControllerParams
+
+NODES = ("position_controller", "simulator")
+
+
+def test_flatten_uses_dotted_names_for_nested_dataclasses():
+    flat = flatten(PositionControllerParams())
+    assert flat["mode"] == "case1"
+    assert flat["nn.hidden"] == 50
+    assert flat["reference_model.omega_n"] == 5.0
+
+
+def test_from_flat_round_trips_and_coerces_int_to_float():
+    p = from_flat(PositionControllerParams, {"nn.gamma_w": 3, "mode": "case2"}, "position_controller")
+    assert p.nn.gamma_w == 3.0 and isinstance(p.nn.gamma_w, float)
+    assert p.mode == "case2"
+    assert from_flat(PositionControllerParams, flatten(p), "position_controller") == p
+
+
+@pytest.mark.parametrize("name,value,needle", [
+    ("mode", "fuzzy", "baseline | case1 | case2 | pid | pid_nn"),
+    ("nn.hidden", 0, ">= 1"),
+    ("nn.hidden", 2.5, "int"),
+    ("position_rate", -1.0, "> 0.0"),
+    ("reference_model.omega_n", "fast", "float"),
+    ("no_such_param", 1, "declared parameters"),
+])
+def test_bad_values_name_node_parameter_value_and_what_is_allowed(name, value, needle):
+    with pytest.raises(ParameterError) as err:
+        from_flat(PositionControllerParams, {name: value}, "position_controller")
+    text = str(err.value)
+    assert "position_controller" in text and f"'{name}'" in text and repr(value) in text
+    assert needle in text
+
+
+def test_params_file_wildcard_node_entry_and_override(tmp_path):
+    f = tmp_path / "c.yaml"
+    f.write_text("/**:\n  ros__parameters:\n    nominal_mass: 0.05\n    unrelated: 1\n"
+                 "position_controller:\n  ros__parameters:\n    mode: pid\n    nn:\n      hidden: 7\n")
+    cfg = load_params_file(f)
+    flat = node_params(cfg, "position_controller", PositionControllerParams, NODES,
+                       ["position_controller.nn.hidden=9", "simulator.duration=3"])
+    assert flat == {"nominal_mass": 0.05, "mode": "pid", "nn.hidden": 9}
+
+
+def test_config_errors_are_one_line(tmp_path):
+    with pytest.raises(ConfigError, match="not found"):
+        load_params_file(tmp_path / "missing.yaml")
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("a: [1, 2\n")
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_params_file(bad)
+    typo = tmp_path / "typo.yaml"
+    typo.write_text("positon_controller:\n  ros__parameters:\n    mode: pid\n")
+    with pytest.raises(ConfigError, match="unknown node 'positon_controller'"):
+        node_params(load_params_file(typo), "simulator", PositionControllerParams, NODES)
+    with pytest.raises(ConfigError, match="NODE.PARAM=VALUE"):
+        parse_override("mode=pid")
