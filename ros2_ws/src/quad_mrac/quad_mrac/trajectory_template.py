@@ -1,0 +1,52 @@
+"""The trajectory role: the `trajectory_generator` node's parameters and the one interface every
+`kind` implements.
+
+A trajectory fills the 10-vector reference of quad_sim.state (REF_*): X_d, Y_d, Z_d [m], yaw_d
+[rad], velocity feed-forward [m/s] and acceleration feed-forward [m/s^2], world frame (ENU).
+A new trajectory is one new class in quad_mrac.trajectories and one line in its TRAJECTORIES.
+"""
+from __future__ import annotations
+
+import math
+from abc import ABC, abstractmethod
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+
+from quad_msgs_py.parameters import spec
+
+TRAJECTORY_KINDS = ("figure_eight", "hover", "step")
+
+
+@dataclass
+class TrajectoryParams:
+    """Parameters of the `trajectory_generator` node. Defaults: the article's flight plan (3.3)."""
+    kind: str = spec("figure_eight", choices=TRAJECTORY_KINDS)
+    position_rate: float = spec(1000.0, exclusive_minimum=0.0)  # publication rate (shared, `/**`) [Hz]
+    takeoff_height: float = spec(1.1, minimum=0.0)  # Z_d after take-off [m]; article 3.3
+    takeoff_time: float = spec(5.0, minimum=0.0)  # end of take-off, start of the eight [s]; article 3.3
+    # "step": Z_d = takeoff_height from t = 0 (the simplest reading of the article; its reference
+    # model (12) smooths it); "smooth": a quintic minimum-jerk rise from Z = 0 over takeoff_time (ours).
+    takeoff_profile: str = spec("step", choices=("step", "smooth"))
+    amplitude_x: float = spec(1.0, minimum=0.0)  # A of X_d = A cos(2 pi t / T) [m]; article 3.3
+    amplitude_y: float = spec(1.0, minimum=0.0)  # B of Y_d = B sin(4 pi t / T) [m]; article 3.3
+    period: float = spec(1.0, exclusive_minimum=0.0)  # T of the eight [s]; the article prints cos(2 pi t)
+    centre: tuple[float, ...] = spec((0.0, 0.0), length=2)  # centre of the eight (X, Y) [m]
+    yaw: float = spec(math.pi / 4.0, minimum=-math.pi, maximum=math.pi)  # yaw_d, the article's phi_d [rad]
+    hover_position: tuple[float, ...] = spec((0.0, 0.0, 1.1), length=3)  # hover / step set point [m], ours
+    step_time: float = spec(10.0, minimum=0.0)  # time of the step (kind "step") [s], ours
+    step_size: tuple[float, ...] = spec((1.0, 0.0, 0.0), length=3)  # step added to hover_position [m], ours
+
+
+class Trajectory(ABC):
+    """A reference r(t); ``sample`` runs at the position rate, so it must not allocate."""
+
+    kind: ClassVar[str]
+
+    def __init__(self, params: TrajectoryParams) -> None:
+        self.params = params
+
+    @abstractmethod
+    def sample(self, t: float, out: np.ndarray) -> None:
+        """Write the reference at time t [s] into ``out`` (10,), layout quad_sim.state REF_*."""
