@@ -91,8 +91,7 @@ class PositionTelemetry:
     delta_hat: np.ndarray  # Delta_hat of eq (13), world frame [m/s^2]; zeros without NN
     x_ref: np.ndarray  # reference-model state (6): X, dX, Y, dY, Z, dZ [m, m/s]; zeros without one
     e_ref: np.ndarray  # x_p - x_ref [m, m/s]
-    w_norm: float  # ||W_hat||_F
-    v_norm: float  # ||V_hat||_F
+    norms: np.ndarray  # (||W_hat||_F, ||V_hat||_F); zeros without NN
     theta: np.ndarray  # Case II gains theta_hat (9x3, row-major flattened); empty otherwise
 
 

@@ -5,6 +5,62 @@ A 1 kHz lockstep leaves tens of microseconds per tick for all the maths; numpy's
 ``cache=True`` keeps the compiled code next to the sources, so only the first process compiles.
 Strict IEEE semantics (no fastmath) keep the offline runner and the node graph bit-identical.
 """
+import numpy as np
 from numba import njit
 
 kernel = njit(cache=True, nogil=True)
+
+
+class Workspace:
+    """Named float64 arrays packed into one buffer, so a kernel takes (buf, layout) instead of
+    twenty array arguments (numba's dispatch costs ~0.1-0.2 us per argument, per call).
+
+    ``add`` returns a view to use from Python; kernels get the same memory with :func:`view1` /
+    :func:`view2` and the field's index (the order of ``add`` calls).
+    """
+
+    def __init__(self) -> None:
+        self._specs: list[tuple[str, tuple[int, int], np.ndarray | None]] = []
+        self._one_d: list[bool] = []
+        self.buf = np.zeros(0)
+        self.layout = np.zeros((0, 3), dtype=np.int64)
+        self.views: dict[str, np.ndarray] = {}
+
+    def add(self, name: str, shape: tuple[int, ...], value: np.ndarray | None = None) -> int:
+        """Declare a 1-D (n,) or 2-D (m, n) field with an optional initial value; returns its index."""
+        rows, cols = (1, shape[0]) if len(shape) == 1 else shape
+        self._specs.append((name, (rows, cols), value))
+        self._one_d.append(len(shape) == 1)
+        return len(self._specs) - 1
+
+    def build(self) -> "Workspace":
+        """Allocate the buffer and the views (call once, after all ``add`` calls)."""
+        sizes = [r * c for _, (r, c), _ in self._specs]
+        offsets = np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64)
+        self.buf = np.zeros(int(offsets[-1]))
+        self.layout = np.array([[offsets[i], r, c] for i, (_, (r, c), _) in enumerate(self._specs)],
+                               dtype=np.int64).reshape(-1, 3)
+        for i, (name, (r, c), value) in enumerate(self._specs):
+            flat = self.buf[offsets[i]:offsets[i + 1]]
+            view = flat if self._one_d[i] else flat.reshape(r, c)
+            if value is not None:
+                view[...] = value
+            self.views[name] = view
+        return self
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.views[name]
+
+
+@kernel
+def view1(buf: np.ndarray, layout: np.ndarray, i: int) -> np.ndarray:
+    """Field i of a Workspace as a 1-D view."""
+    o = layout[i, 0]
+    return buf[o:o + layout[i, 1] * layout[i, 2]]
+
+
+@kernel
+def view2(buf: np.ndarray, layout: np.ndarray, i: int) -> np.ndarray:
+    """Field i of a Workspace as a 2-D (rows, cols) view."""
+    o = layout[i, 0]
+    return buf[o:o + layout[i, 1] * layout[i, 2]].reshape((layout[i, 1], layout[i, 2]))

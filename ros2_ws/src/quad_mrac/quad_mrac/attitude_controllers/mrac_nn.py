@@ -1,0 +1,72 @@
+"""`mrac_nn`: our attitude MRAC in the article's style (its reference [4] is not available).
+
+Each angle is a double integrator xi_ddot = nu + Delta (Delta: Delta_pqr of (4), the inertia
+mismatch I_bar / I, the Euler-rate kinematics J of (3)); the same MRAC step as the position loop:
+reference model (12) per angle, baseline (17), NN (13) with the laws (21) and the previous nu among its
+inputs (Case I style). Torque: tau = I_bar nu with the nominal inertia.
+"""
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import numpy as np
+
+from quad_msgs_py.jit import kernel, view1
+from quad_mrac.attitude_controller_template import (AttitudeController, AttitudeControllerParams,
+                                                    AttitudeTelemetry)
+from quad_mrac.mrac_law import NN_INPUTS_WITH_CONTROL, R, U, X_NN, X_P, MracLaw, MracSetup, mrac_step
+from quad_mrac.mrac_law import nn_inputs
+from quad_sim.dynamics import euler_rate_entries
+
+
+@kernel
+def wrap_angle(angle: float) -> float:
+    """angle in [-pi, pi)."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@kernel
+def attitude_mrac_step(state: np.ndarray, command: np.ndarray, inertia: np.ndarray,
+                       buf: np.ndarray, lay: np.ndarray, torque: np.ndarray) -> None:
+    """x_p = (roll, roll_dot, pitch, pitch_dot, yaw, yaw_dot) with xi_dot = J omega^b (3) and the yaw
+    taken within pi of its setpoint; r = (roll_d, pitch_d, yaw_d); then the MRAC step and
+    tau = I_bar nu."""
+    x_p, r = view1(buf, lay, X_P), view1(buf, lay, R)
+    j = euler_rate_entries(state[3], state[4])
+    p, q, rr = state[9], state[10], state[11]
+    for axis in range(3):
+        r[axis] = command[axis]
+        x_p[2 * axis] = state[3 + axis]
+        x_p[2 * axis + 1] = j[3 * axis] * p + j[3 * axis + 1] * q + j[3 * axis + 2] * rr
+    x_p[4] = command[2] + wrap_angle(state[5] - command[2])
+    nn_inputs(state, view1(buf, lay, U), True, view1(buf, lay, X_NN))
+    mrac_step(buf, lay)
+    nu = view1(buf, lay, U)
+    for axis in range(3):
+        torque[axis] = inertia[axis] * nu[axis]
+
+
+class MracNnAttitudeController(AttitudeController):
+    """Per-angle MRAC with an NN compensator; parameters AttitudeControllerParams.mrac."""
+
+    mode: ClassVar[str] = "mrac_nn"
+
+    def __init__(self, params: AttitudeControllerParams) -> None:
+        super().__init__(params)
+        m = params.mrac
+        self.law = MracLaw(MracSetup(axes=3, dt=self.dt, reference_model=m.reference_model,
+                                     lyapunov_q=m.lyapunov_q, nn=m.nn,
+                                     n_nn_inputs=NN_INPUTS_WITH_CONTROL, case2=None))
+        self.inertia = np.array(params.nominal_inertia, dtype=float)
+        self.torque = np.zeros(3)
+        ws = self.law.ws
+        self._telemetry = AttitudeTelemetry(torque=self.torque, x_ref=ws["x_ref"], delta_hat=ws["delta"])
+
+    def update(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
+        ws = self.law.ws
+        attitude_mrac_step(state, command, self.inertia, ws.buf, ws.layout, self.torque)
+        return self.torque
+
+    def telemetry(self) -> AttitudeTelemetry:
+        return self._telemetry

@@ -1,0 +1,176 @@
+"""One MRAC step, shared by the position loop (11), our attitude loop and the PID + NN variant.
+
+Per step k (all with the values of step k, then integrated to k+1 by forward Euler):
+e_ref = x_p - x_ref; u_base = theta' omega, omega = [x_p; r] (theta = [k_x k_r]' fixed: (17),
+adjusted by (22): (18)) or a given u_base (PID + NN); Delta_hat = W' sigma(V' x_nn) (13);
+u = u_base - Delta_hat (11); W, V by (21)/(22); theta by (22); x_ref by (12).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quad_msgs_py.jit import Workspace, kernel, view1, view2
+from quad_mrac.mrac_design import baseline_gains, double_integrator, lyapunov_p
+from quad_mrac.neural_network import adapt, hidden_layer, initial_weights, output_layer
+from quad_mrac.position_controller_template import (AdaptiveBaselineParams, NeuralNetworkParams,
+                                                    ReferenceModelParams)
+from quad_mrac.reference_model import linear_step, reference_model_matrices
+
+# Workspace fields, in declaration order (the kernels address them by these indices).
+(X_P, R, X_REF, A_REF, B_REF, P, B_SGN, THETA, V, W, X_NN, Z, S, DS, G, E, EPB, SCRATCH, GAINS,
+ U_BASE, DELTA, U, NORMS) = range(23)
+NN_INPUTS_WITH_CONTROL = 12  # N1 of Case I: u_x, u_y, u_z, roll, pitch, yaw, u, v, w, p, q, r
+NN_INPUTS_WITHOUT_CONTROL = 9  # N1 of Case II
+# GAINS entries (flags are 0.0 / 1.0)
+DT, GAMMA_V, GAMMA_W, SIGMA_V, SIGMA_W, GAMMA_THETA, SIGMA_THETA, USE_NN, ADAPT_THETA, \
+    EXTERNAL_BASELINE, STARTED = range(11)
+
+
+@kernel
+def error_projection(x_p: np.ndarray, x_ref: np.ndarray, p: np.ndarray, b: np.ndarray,
+                     e: np.ndarray, epb: np.ndarray) -> None:
+    """e = x_p - x_ref and the row e' P B used by the adaptive laws (21)/(22)."""
+    n = x_p.shape[0]
+    for i in range(n):
+        e[i] = x_p[i] - x_ref[i]
+    for k in range(b.shape[1]):
+        acc = 0.0
+        for i in range(n):
+            pb = 0.0
+            for j in range(n):
+                pb += p[i, j] * b[j, k]
+            acc += e[i] * pb
+        epb[k] = acc
+
+
+@kernel
+def linear_baseline(theta: np.ndarray, x_p: np.ndarray, r: np.ndarray, out: np.ndarray) -> None:
+    """u_base = k_x x_p + k_r r = theta' omega, eqs (17)/(18); theta rows: x_p then r."""
+    n_x = x_p.shape[0]
+    for k in range(theta.shape[1]):
+        acc = 0.0
+        for i in range(n_x):
+            acc += theta[i, k] * x_p[i]
+        for i in range(r.shape[0]):
+            acc += theta[n_x + i, k] * r[i]
+        out[k] = acc
+
+
+@kernel
+def adapt_gains(theta: np.ndarray, x_p: np.ndarray, r: np.ndarray, epb: np.ndarray, gamma: float,
+                sigma_signed: float, dt: float) -> None:
+    """theta' = -Gamma_theta [omega e'P B_sgn + sigma_signed theta], eq (22), forward Euler.
+
+    The article prints "- sigma_theta theta" inside the bracket: sigma_signed = -sigma_theta."""
+    n_x = x_p.shape[0]
+    for i in range(theta.shape[0]):
+        om = x_p[i] if i < n_x else r[i - n_x]
+        for k in range(theta.shape[1]):
+            theta[i, k] -= dt * gamma * (om * epb[k] + sigma_signed * theta[i, k])
+
+
+@kernel
+def mrac_step(buf: np.ndarray, lay: np.ndarray) -> None:
+    """The whole step of the module docstring on a MracLaw workspace; X_P, R and X_NN (entries
+    1..) must already hold this step's inputs (and U_BASE with an external baseline).
+    x_ref(0) is the first measured x_p."""
+    x_p, r, x_ref = view1(buf, lay, X_P), view1(buf, lay, R), view1(buf, lay, X_REF)
+    gains = view1(buf, lay, GAINS)
+    if gains[STARTED] == 0.0:
+        x_ref[:] = x_p
+        gains[STARTED] = 1.0
+    theta, epb = view2(buf, lay, THETA), view1(buf, lay, EPB)
+    u_base, delta, u = view1(buf, lay, U_BASE), view1(buf, lay, DELTA), view1(buf, lay, U)
+    error_projection(x_p, x_ref, view2(buf, lay, P), view2(buf, lay, B_SGN), view1(buf, lay, E), epb)
+    if gains[EXTERNAL_BASELINE] == 0.0:
+        linear_baseline(theta, x_p, r, u_base)
+    if gains[USE_NN] != 0.0:
+        v, w, x_nn = view2(buf, lay, V), view2(buf, lay, W), view1(buf, lay, X_NN)
+        z, s, ds = view1(buf, lay, Z), view1(buf, lay, S), view1(buf, lay, DS)
+        hidden_layer(v, x_nn, z, s, ds)
+        output_layer(w, s, delta)
+        adapt(v, w, x_nn, z, s, ds, epb, gains[GAMMA_V], gains[GAMMA_W], gains[SIGMA_V],
+              gains[SIGMA_W], gains[DT], view1(buf, lay, G))
+        norms = view1(buf, lay, NORMS)
+        norms[0] = np.sqrt(np.sum(w * w))
+        norms[1] = np.sqrt(np.sum(v * v))
+    for k in range(u.shape[0]):
+        u[k] = u_base[k] - delta[k]
+    if gains[ADAPT_THETA] != 0.0:
+        adapt_gains(theta, x_p, r, epb, gains[GAMMA_THETA], gains[SIGMA_THETA], gains[DT])
+    linear_step(x_ref, view2(buf, lay, A_REF), view2(buf, lay, B_REF), r, gains[DT],
+                view1(buf, lay, SCRATCH))
+
+
+@dataclass
+class MracSetup:
+    """What one MRAC loop needs to be built (position: 3 axes of (11); attitude: 3 angles)."""
+    axes: int
+    dt: float  # controller step [s]
+    reference_model: ReferenceModelParams
+    lyapunov_q: float
+    nn: NeuralNetworkParams | None  # None: no compensator (the article's "without NN")
+    n_nn_inputs: int  # N1 without the bias
+    case2: AdaptiveBaselineParams | None  # None: fixed baseline (17); else the adjustable (18)/(22)
+    external_baseline: bool = False  # True: u_base comes from another law (PID + NN)
+
+
+class MracLaw:
+    """State and design matrices of one MRAC loop in one Workspace; ``ws[name]`` are views."""
+
+    def __init__(self, setup: MracSetup) -> None:
+        n = setup.axes
+        rm = setup.reference_model
+        a_ref, b_ref = reference_model_matrices(rm.omega_n, rm.damping, n)
+        a_p, b_p = double_integrator(n)  # Case I's B_p = Case II's B_sgn = I (x) [0 1]'
+        self.k_x, self.k_r = baseline_gains(a_p, b_p, a_ref, b_ref)
+        p = lyapunov_p(a_ref, setup.lyapunov_q * np.eye(2 * n))
+        fixed = np.hstack([self.k_x, self.k_r]).T
+        c2 = setup.case2
+        theta0 = np.zeros_like(fixed) if c2 is not None and c2.initial_gains == "zero" else fixed
+        nnp = setup.nn or NeuralNetworkParams(hidden=1)
+        v0, w0 = initial_weights(setup.n_nn_inputs, n, nnp)
+        x_nn0 = np.zeros(setup.n_nn_inputs + 1)
+        x_nn0[0] = 1.0  # b1
+        c2p = c2 or AdaptiveBaselineParams()
+        sigma_theta = -c2p.sigma_theta if c2p.leakage_sign == "printed" else c2p.sigma_theta
+        gains = np.array([setup.dt, nnp.gamma_v, nnp.gamma_w, nnp.sigma_v, nnp.sigma_w,
+                          c2p.gamma_theta, sigma_theta, setup.nn is not None, c2 is not None,
+                          setup.external_baseline, 0.0], dtype=float)
+        h = nnp.hidden
+        ws = Workspace()
+        for name, shape, value in (
+                ("x_p", (2 * n,), None), ("r", (n,), None), ("x_ref", (2 * n,), None),
+                ("a_ref", a_ref.shape, a_ref), ("b_ref", b_ref.shape, b_ref), ("p", p.shape, p),
+                ("b_sgn", b_p.shape, b_p), ("theta", theta0.shape, theta0), ("v", v0.shape, v0),
+                ("w", w0.shape, w0), ("x_nn", x_nn0.shape, x_nn0), ("z", (h,), None),
+                ("s", (h + 1,), None), ("ds", (h,), None), ("g", (h,), None), ("e", (2 * n,), None),
+                ("epb", (n,), None), ("scratch", (2 * n,), None), ("gains", gains.shape, gains),
+                ("u_base", (n,), None), ("delta", (n,), None), ("u", (n,), None),
+                ("norms", (2,), None)):
+            ws.add(name, shape, value)
+        self.ws = ws.build()
+
+    def step(self) -> np.ndarray:
+        """u of (11) for this step (a view), from the inputs already in the workspace."""
+        mrac_step(self.ws.buf, self.ws.layout)
+        return self.ws["u"]
+
+
+@kernel
+def nn_inputs(state: np.ndarray, previous_control: np.ndarray, include_control: bool,
+              x_nn: np.ndarray) -> None:
+    """x_nn = [b1, (u_x, u_y, u_z), roll, pitch, yaw, u, v, w, p, q, r] (section 3.2.2).
+
+    Case I (12 inputs) includes the control signal; it is the previous step's, which breaks the
+    algebraic loop u -> Delta_hat -> u. Case II (9 inputs) leaves it out."""
+    i = 1
+    if include_control:
+        for k in range(previous_control.shape[0]):
+            x_nn[i] = previous_control[k]
+            i += 1
+    for k in range(3, 12):
+        x_nn[i] = state[k]
+        i += 1

@@ -1,0 +1,84 @@
+"""NN uncertainty compensator of eq (13) and its adaptive laws (21) / (22).
+
+Delta_hat = W' sigma(V' x_nn), x_nn = [b1, inputs...] (b1 = 1), sigma(.) = [b2, sigma_1 .. sigma_N2]
+(b2 = 1), logistic sigma. Shapes: V (N1+1, N2), W (N2+1, N3). sigma-dot (15) is the (N2+1, N2)
+Jacobian of sigma(.) w.r.t. V' x_nn: a zero first row (the bias) over diag(sigma_j (1 - sigma_j)),
+kept here as its diagonal ``ds``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from quad_msgs_py.jit import kernel
+from quad_mrac.position_controller_template import NeuralNetworkParams
+
+
+@kernel
+def hidden_layer(v: np.ndarray, x_nn: np.ndarray, z: np.ndarray, s: np.ndarray, ds: np.ndarray) -> None:
+    """z = V' x_nn; s = [1, sigma(z)]; ds = diagonal of sigma-dot (15)."""
+    n_in, n_hidden = v.shape
+    s[0] = 1.0
+    for j in range(n_hidden):
+        acc = 0.0
+        for i in range(n_in):
+            acc += v[i, j] * x_nn[i]
+        z[j] = acc
+        if acc >= 0.0:
+            sig = 1.0 / (1.0 + math.exp(-acc))
+        else:
+            ex = math.exp(acc)
+            sig = ex / (1.0 + ex)
+        s[j + 1] = sig
+        ds[j] = sig * (1.0 - sig)
+
+
+@kernel
+def output_layer(w: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:
+    """Delta_hat = W' s, eq (13)."""
+    n_s, n_out = w.shape
+    for k in range(n_out):
+        acc = 0.0
+        for j in range(n_s):
+            acc += w[j, k] * s[j]
+        out[k] = acc
+
+
+@kernel
+def adapt(v: np.ndarray, w: np.ndarray, x_nn: np.ndarray, z: np.ndarray, s: np.ndarray,
+          ds: np.ndarray, epb: np.ndarray, gamma_v: float, gamma_w: float, sigma_v: float,
+          sigma_w: float, dt: float, g: np.ndarray) -> None:
+    """One forward-Euler step of the laws (21) (with B_p) or (22) (with B_sgn), in place.
+
+    epb = e_ref' P B (row, N3). V' = Gamma_v [x_nn epb W' sigma-dot - sigma_v V];
+    W' = Gamma_w [(sigma - sigma-dot V' x_nn) epb - sigma_w W]. Both use the weights before the step.
+    g: scratch (N2,).
+    """
+    n_in, n_hidden = v.shape
+    n_out = w.shape[1]
+    for j in range(n_hidden):  # g = (epb W' sigma-dot)_j, with the pre-step W
+        acc = 0.0
+        for k in range(n_out):
+            acc += epb[k] * w[j + 1, k]
+        g[j] = acc * ds[j]
+    for k in range(n_out):  # bias row: sigma_0 = 1, sigma-dot row 0 = 0
+        w[0, k] += dt * gamma_w * (epb[k] - sigma_w * w[0, k])
+    for j in range(n_hidden):
+        a = s[j + 1] - ds[j] * z[j]
+        for k in range(n_out):
+            w[j + 1, k] += dt * gamma_w * (a * epb[k] - sigma_w * w[j + 1, k])
+    for i in range(n_in):
+        for j in range(n_hidden):
+            v[i, j] += dt * gamma_v * (x_nn[i] * g[j] - sigma_v * v[i, j])
+
+
+def initial_weights(n_inputs: int, n_outputs: int,
+                    params: NeuralNetworkParams) -> tuple[np.ndarray, np.ndarray]:
+    """(V(0), W(0)) of shapes (N1+1, N2), (N2+1, N3); n_inputs = N1 without the bias b1."""
+    shape_v, shape_w = (n_inputs + 1, params.hidden), (params.hidden + 1, n_outputs)
+    if params.init == "random":  # ours: breaks the hidden-unit symmetry of V(0) = 0
+        rng = np.random.default_rng(params.seed)
+        return (rng.uniform(-params.init_scale, params.init_scale, shape_v),
+                rng.uniform(-params.init_scale, params.init_scale, shape_w))
+    return np.zeros(shape_v), np.zeros(shape_w)  # the article: V(0) = 0, W(0) = 0

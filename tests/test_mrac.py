@@ -1,0 +1,157 @@
+"""MRAC maths of section 3.2: reference model (12), design (17), Lyapunov P, NN (13)/(15)/(21)/(22)."""
+import numpy as np
+import pytest
+
+from quad_mrac.mrac_design import baseline_gains, double_integrator, lyapunov_p
+from quad_mrac.mrac_law import (ADAPT_THETA, NN_INPUTS_WITH_CONTROL, MracLaw, MracSetup, adapt_gains,
+                                error_projection, linear_baseline)
+from quad_mrac.neural_network import adapt, hidden_layer, initial_weights, output_layer
+from quad_mrac.position_controller_template import (AdaptiveBaselineParams, NeuralNetworkParams,
+                                                    ReferenceModelParams)
+from quad_mrac.reference_model import linear_step, reference_model_matrices
+
+
+def test_baseline_gains_of_eq17_are_the_articles():
+    a_ref, b_ref = reference_model_matrices(5.0, 1.1)
+    a_p, b_p = double_integrator()
+    k_x, k_r = baseline_gains(a_p, b_p, a_ref, b_ref)
+    np.testing.assert_allclose(k_x, np.kron(np.eye(3), [[-25.0, -11.0]]), atol=1e-12)
+    np.testing.assert_allclose(k_r, 25.0 * np.eye(3), atol=1e-12)
+    # matching condition: A_p + B_p k_x = A_ref, B_p k_r = B_ref
+    np.testing.assert_allclose(a_p + b_p @ k_x, a_ref, atol=1e-12)
+    np.testing.assert_allclose(b_p @ k_r, b_ref, atol=1e-12)
+
+
+def test_lyapunov_p_solves_the_equation_and_is_positive_definite():
+    a_ref, _ = reference_model_matrices(5.0, 1.1)
+    p = lyapunov_p(a_ref, np.eye(6))
+    np.testing.assert_allclose(a_ref.T @ p + p @ a_ref, -np.eye(6), atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(p) > 0)
+    # per axis by hand: [[0,1],[-25,-11]]; p22 = (1 + 1/25) / (2*11), p12 = 1/(2*25)
+    np.testing.assert_allclose(p[1, 1], (1 + 1 / 25) / 22, rtol=1e-12)
+    np.testing.assert_allclose(p[0, 1], 1 / 50, rtol=1e-12)
+
+
+def test_reference_model_step_converges_to_the_reference_with_its_damping():
+    a, b = reference_model_matrices(5.0, 1.1, axes=1)
+    x, scratch = np.zeros(2), np.zeros(2)
+    r = np.array([1.0])
+    peak = 0.0
+    for _ in range(5000):  # 5 s at 1 ms
+        linear_step(x, a, b, r, 1e-3, scratch)
+        peak = max(peak, x[0])
+    assert abs(x[0] - 1.0) < 1e-6 and peak <= 1.0 + 1e-9  # overdamped (1.1): no overshoot
+
+
+def test_sigma_dot_matches_finite_differences():
+    rng = np.random.default_rng(1)
+    v = rng.normal(size=(13, 50))
+    x = rng.normal(size=13)
+    z, s, ds = np.zeros(50), np.zeros(51), np.zeros(50)
+    hidden_layer(v, x, z, s, ds)
+    assert s[0] == 1.0
+    np.testing.assert_allclose(z, v.T @ x, rtol=1e-12)
+    np.testing.assert_allclose(s[1:], 1 / (1 + np.exp(-z)), rtol=1e-12)
+    h = 1e-6
+    sig = lambda t: 1 / (1 + np.exp(-t))  # noqa: E731
+    np.testing.assert_allclose(ds, (sig(z + h) - sig(z - h)) / (2 * h), rtol=1e-6, atol=1e-9)
+
+
+def test_output_layer_is_w_transpose_sigma():
+    rng = np.random.default_rng(2)
+    w, s, out = rng.normal(size=(51, 3)), rng.normal(size=51), np.zeros(3)
+    output_layer(w, s, out)
+    np.testing.assert_allclose(out, w.T @ s, rtol=1e-12)
+
+
+def test_adaptive_laws_21_against_their_matrix_form():
+    rng = np.random.default_rng(3)
+    n_in, n_h = 13, 7
+    v, w = rng.normal(size=(n_in, n_h)) * 0.3, rng.normal(size=(n_h + 1, 3))
+    x = rng.normal(size=n_in)
+    epb = rng.normal(size=3)
+    gv, gw, sv, sw, dt = 0.7, 10.0, 1e-3, 2e-3, 1e-3
+    z, s, ds, g = np.zeros(n_h), np.zeros(n_h + 1), np.zeros(n_h), np.zeros(n_h)
+    hidden_layer(v, x, z, s, ds)
+    sdot = np.vstack([np.zeros(n_h), np.diag(ds)])  # (N2+1, N2), bias row zero
+    v_dot = gv * (np.outer(x, epb @ w.T @ sdot) - sv * v)
+    w_dot = gw * (np.outer(s - sdot @ (v.T @ x), epb) - sw * w)
+    v_new, w_new = v + dt * v_dot, w + dt * w_dot
+    adapt(v, w, x, z, s, ds, epb, gv, gw, sv, sw, dt, g)
+    np.testing.assert_allclose(v, v_new, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(w, w_new, rtol=1e-12, atol=1e-15)
+
+
+def test_case2_gain_law_and_its_printed_sigma_sign():
+    theta = np.ones((9, 3))
+    x_p, r, epb = np.arange(6.0), np.array([1.0, 2.0, 3.0]), np.array([0.5, -1.0, 2.0])
+    omega = np.concatenate([x_p, r])
+    expected = theta - 1e-3 * 100.0 * (np.outer(omega, epb) - 1e-5 * theta)  # as printed
+    adapt_gains(theta, x_p, r, epb, 100.0, -1e-5, 1e-3)
+    np.testing.assert_allclose(theta, expected, rtol=1e-12)
+
+
+def test_error_projection_and_baseline():
+    rng = np.random.default_rng(4)
+    x_p, x_ref, p = rng.normal(size=6), rng.normal(size=6), rng.normal(size=(6, 6))
+    _, b = double_integrator()
+    e, epb = np.zeros(6), np.zeros(3)
+    error_projection(x_p, x_ref, p, b, e, epb)
+    np.testing.assert_allclose(epb, (x_p - x_ref) @ p @ b, rtol=1e-12)
+    theta, r, out = rng.normal(size=(9, 3)), rng.normal(size=3), np.zeros(3)
+    linear_baseline(theta, x_p, r, out)
+    np.testing.assert_allclose(out, theta.T @ np.concatenate([x_p, r]), rtol=1e-12)
+
+
+def _law(nn=True, case2=None):
+    return MracLaw(MracSetup(3, 1e-3, ReferenceModelParams(), 1.0,
+                             NeuralNetworkParams() if nn else None, NN_INPUTS_WITH_CONTROL, case2))
+
+
+def test_nn_integrates_a_constant_error_the_right_way():
+    """Z below x_ref (e_z < 0): W adapts so that Delta_hat_z falls and u_z = u_base - Delta_hat rises."""
+    law = _law()
+    ws = law.ws
+    ws["x_p"][:] = 0.0
+    law.step()  # x_ref(0) = x_p(0)
+    u0 = ws["u"][2]
+    for _ in range(200):
+        ws["x_ref"][4:6] = (0.5, 0.0)  # hold the reference-model altitude above the vehicle
+        law.step()
+    assert ws["delta"][2] < 0.0 and ws["u"][2] > u0
+    assert ws["norms"][0] > 0.0
+
+
+def test_zero_initial_weights_keep_every_hidden_unit_identical():
+    """With V(0) = 0 (the article) all hidden units get the same update forever: the NN acts as
+    one hidden unit. This is a property of (21), reported in docs/reproduction.md."""
+    law = _law()
+    ws = law.ws
+    rng = np.random.default_rng(5)
+    for _ in range(300):
+        ws["x_p"][:] = rng.normal(size=6)
+        ws["x_nn"][1:] = rng.normal(size=12)
+        law.step()
+    v, w = ws["v"], ws["w"]
+    assert np.abs(v).max() > 0
+    np.testing.assert_allclose(v, v[:, :1].repeat(v.shape[1], axis=1), rtol=1e-12, atol=0)
+    np.testing.assert_allclose(w[1:], w[1:2].repeat(w.shape[0] - 1, axis=0), rtol=1e-12, atol=0)
+
+
+def test_initial_weights():
+    v, w = initial_weights(12, 3, NeuralNetworkParams())
+    assert v.shape == (13, 50) and w.shape == (51, 3) and not v.any() and not w.any()
+    v, w = initial_weights(12, 3, NeuralNetworkParams(init="random", init_scale=0.2, seed=7))
+    assert 0 < np.abs(v).max() <= 0.2
+    v2, _ = initial_weights(12, 3, NeuralNetworkParams(init="random", init_scale=0.2, seed=7))
+    np.testing.assert_array_equal(v, v2)
+
+
+@pytest.mark.parametrize("initial,expected_nonzero", [("zero", False), ("baseline", True)])
+def test_case2_initial_gains(initial, expected_nonzero):
+    law = _law(case2=AdaptiveBaselineParams(initial_gains=initial))
+    theta = law.ws["theta"]
+    assert theta.any() == expected_nonzero
+    if expected_nonzero:
+        np.testing.assert_allclose(theta.T, np.hstack([law.k_x, law.k_r]))
+    assert law.ws["gains"][ADAPT_THETA] == 1.0
