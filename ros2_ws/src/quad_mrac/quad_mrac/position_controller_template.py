@@ -73,6 +73,9 @@ class PositionControllerParams:
     position_rate: float = spec(1000.0, exclusive_minimum=0.0)  # position loop rate [Hz]
     nominal_mass: float = spec(0.0315, exclusive_minimum=0.0)  # m_bar known to the controller [kg]
     gravity: float = spec(9.81, exclusive_minimum=0.0)  # g [m/s^2]
+    # Whether the flatness converter adds g to u_z (shared with it through `/**`): the PID's inverse
+    # of (7) must know it to hand the converter the u that gives back its attitude command.
+    gravity_feedforward: bool = False
     lyapunov_q: float = spec(1.0, exclusive_minimum=0.0)  # Q = lyapunov_q I_6 of A_ref'P + P A_ref = -Q [-]
     reference_model: ReferenceModelParams = spec(default_factory=ReferenceModelParams)
     nn: NeuralNetworkParams = spec(default_factory=NeuralNetworkParams)
