@@ -1,0 +1,91 @@
+"""`pid`: the position and altitude loops of MathWorks' ParrotMinidroneHover (classic layout; see
+../shared/reference/parrot_mambo.md), in our ENU world / FLU body frames, output as u of eq (11).
+
+MATLAB (NED world, FRD body): pitch_ref = -kp e_xb + kd v_xb, roll_ref = kp e_yb - kd v_yb,
+T_ned = kp_z (z_ref - z) - kd_z v_z - m g. To ENU/FLU: x (forward) is common; y and z flip
+(y_left = -y_right, Z = -z_ned); pitch flips (FLU +pitch is nose down, FRD +pitch nose up); roll
+keeps its sign (both: right side down); the thrust magnitude is -T_ned. Hence, with the heading-frame
+errors e = Rz(yaw)' (p_d - p) (each component saturated to +-xy_error_limit) and heading-frame
+velocities v = Rz(yaw)' R V^b:
+    pitch_d = kp e_x - kd v_x       (target ahead -> nose down -> thrust tilts forward)
+    roll_d  = -(kp e_y - kd v_y)    (target to the left -> right side up -> thrust tilts left)
+    T       = kp_z (Z_d - Z) - kd_z Z_dot + m g, clamped to [0, thrust_limit].
+The loop uses no velocity feed-forward (as MathWorks'), nor the take-off thrust override (our
+trajectory does the take-off). (roll_d, pitch_d, T) go out as u = R(roll_d, pitch_d, yaw) e3 T / m_bar,
+the inverse of (7) with the converter's nominal mass, so the converter gives them back exactly
+(unless its floor or tilt cone engages).
+"""
+from __future__ import annotations
+
+import math
+from typing import ClassVar
+
+import numpy as np
+
+from quad_msgs_py.jit import kernel
+from quad_mrac.flatness import acceleration_from_attitude
+from quad_mrac.position_controller_template import (PositionController, PositionControllerParams,
+                                                    PositionTelemetry)
+from quad_sim.dynamics import inertial_velocity
+from quad_sim.state import ATT_PITCH, ATT_ROLL, ATT_SIZE, ATT_THRUST, ATT_YAW, REF_YAW, YAW, Z
+
+# Layout of the coefficient array of pid_position_law.
+KP_XY, KD_XY, XY_LIMIT, KP_Z, KD_Z, WEIGHT, THRUST_LIMIT, NOMINAL_MASS, GRAVITY, GRAVITY_FF = range(10)
+N_COEFFICIENTS = 10
+
+
+@kernel
+def pid_position_law(state: np.ndarray, reference: np.ndarray, c: np.ndarray, velocity: np.ndarray,
+                     attitude: np.ndarray, u: np.ndarray) -> None:
+    """The PID law of the module docstring. Writes the world velocity R V^b (3,), the PID's attitude
+    command (roll_d, pitch_d, yaw_d, T) (4,) and u = R e3 T / m_bar (- g e3 with feed-forward) (3,)."""
+    inertial_velocity(state, velocity)
+    cy, sy = math.cos(state[YAW]), math.sin(state[YAW])
+    ex_w, ey_w = reference[0] - state[0], reference[1] - state[1]
+    limit = c[XY_LIMIT]
+    ex = min(max(cy * ex_w + sy * ey_w, -limit), limit)
+    ey = min(max(-sy * ex_w + cy * ey_w, -limit), limit)
+    vx = cy * velocity[0] + sy * velocity[1]
+    vy = -sy * velocity[0] + cy * velocity[1]
+    attitude[ATT_PITCH] = c[KP_XY] * ex - c[KD_XY] * vx
+    attitude[ATT_ROLL] = -(c[KP_XY] * ey - c[KD_XY] * vy)
+    attitude[ATT_YAW] = reference[REF_YAW]
+    thrust = c[KP_Z] * (reference[2] - state[Z]) - c[KD_Z] * velocity[2] + c[WEIGHT]
+    attitude[ATT_THRUST] = min(max(thrust, 0.0), c[THRUST_LIMIT])
+    acceleration_from_attitude(attitude[ATT_ROLL], attitude[ATT_PITCH], state[YAW], attitude[ATT_THRUST],
+                               c[NOMINAL_MASS], c[GRAVITY_FF] != 0.0, c[GRAVITY], u)
+
+
+class PidPositionController(PositionController):
+    """ParrotMinidroneHover position + altitude PID, parameters PositionControllerParams.pid
+    (params.gravity_feedforward, shared with the converter: u then excludes g)."""
+
+    mode: ClassVar[str] = "pid"
+
+    def __init__(self, params: PositionControllerParams) -> None:
+        super().__init__(params)
+        pid = params.pid
+        c = np.zeros(N_COEFFICIENTS)
+        c[[KP_XY, KD_XY, XY_LIMIT, KP_Z, KD_Z]] = pid.kp_xy, pid.kd_xy, pid.xy_error_limit, pid.kp_z, pid.kd_z
+        c[WEIGHT] = pid.mass * params.gravity
+        c[THRUST_LIMIT] = pid.thrust_limit
+        c[NOMINAL_MASS] = params.nominal_mass
+        c[GRAVITY] = params.gravity
+        c[GRAVITY_FF] = float(params.gravity_feedforward)
+        self.coefficients = c
+        self.velocity = np.zeros(3)  # world velocity R V^b of the last step [m/s]
+        self.attitude = np.zeros(ATT_SIZE)  # the PID's (roll_d, pitch_d, yaw_d, T) of the last step
+        self.u = np.zeros(3)
+        self._telemetry = PositionTelemetry(delta_hat=np.zeros(3), x_ref=np.zeros(6), e_ref=np.zeros(6),
+                                            norms=np.zeros(2), theta=np.zeros(0))
+
+    def pid_acceleration(self, state: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        """u_pid (3,) [m/s^2] (a view); touches only this object's buffers (for `pid_nn`)."""
+        pid_position_law(state, reference, self.coefficients, self.velocity, self.attitude, self.u)
+        return self.u
+
+    def update(self, state: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        return self.pid_acceleration(state, reference)
+
+    def telemetry(self) -> PositionTelemetry:
+        return self._telemetry
