@@ -1,0 +1,206 @@
+"""The plant of the lockstep: holds the true state and integrates one control tick at a time.
+
+Tick k covers [t_k, t_k+1), t_k = k / attitude_rate. The rotor speeds of the tick's motor command
+are held over it (quad_sim.rotor maps them to T, tau and omega_r once), the mass schedule is sampled
+at t_k and held, and eqs (3)-(5) are integrated in physics_dt substeps (Euler, as the article's
+1 ms fixed-step solver, or RK4). The simulator node and the offline runner call the same object.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from quad_msgs_py.frames import through_quaternion
+from quad_msgs_py.jit import kernel
+from quad_msgs_py.parameters import ParameterError, spec
+from quad_sim import state as S
+from quad_sim.dynamics import INTEGRATORS, N_CONSTANTS, SCRATCH_ROWS, integrate, plant_constants
+from quad_sim.rotor import mixer_matrix, wrench_from_rotor_speeds
+from quad_sim.scenario import MassSchedule, ScenarioParams
+from quad_sim.vehicle_params import VehicleParams
+
+RUNNING, DONE, DIVERGED = "running", "done", "diverged"
+_FINE, _NOT_FINITE, _TILT, _ALTITUDE = 0, 1, 2, 3
+
+
+@dataclass
+class SimulatorParams:
+    """Parameters of the `simulator` node."""
+    duration: float = spec(65.0, exclusive_minimum=0.0)  # simulated time t_end [s]; article 3.3
+    attitude_rate: float = spec(1000.0, exclusive_minimum=0.0)  # lockstep tick rate, shared via /** [Hz]
+    physics_dt: float = spec(0.001, exclusive_minimum=0.0)  # integration substep [s]; article 3.3 (1 ms Euler)
+    integrator: str = spec("euler", choices=tuple(INTEGRATORS))  # substep method; article: Euler
+    initial_position: tuple[float, ...] = spec((1.0, 0.0, 0.0), length=3)  # X, Y, Z at t = 0 [m]; ours: X_d(0) of the figure eight
+    initial_yaw: float = spec(0.0)  # yaw at t = 0 [rad]; ours
+    # Clamp rotor speeds to [speed_min, speed_max] of vehicle.rotor (the Mambo's range); False = ideal
+    # rotors (any non-negative speed). Ours: the article does not say.
+    rotor_limits: bool = spec(True)
+    # Divergence (status "diverged"): a non-finite state, a tilt over max_tilt_deg, or Z below
+    # min_altitude. Ours (DESIGN.md).
+    max_tilt_deg: float = spec(80.0, exclusive_minimum=0.0, maximum=180.0)  # [deg]
+    min_altitude: float = spec(-0.5)  # [m]
+    vehicle: VehicleParams = spec(default_factory=VehicleParams)
+    scenario: ScenarioParams = spec(default_factory=ScenarioParams)
+    # ROS node only (wall clock): how long to wait for a tick's motor command, and for discovery.
+    input_timeout: float = spec(10.0, exclusive_minimum=0.0)  # [s]
+    discovery_timeout: float = spec(30.0, exclusive_minimum=0.0)  # [s]
+
+    @property
+    def tick_dt(self) -> float:
+        """Length of one control tick [s]."""
+        return 1.0 / self.attitude_rate
+
+    @property
+    def substeps(self) -> int:
+        """Physics substeps per tick."""
+        return max(1, round(self.tick_dt / self.physics_dt))
+
+    def validate(self, node: str) -> None:
+        """Cross-field checks: physics_dt divides the tick; the rotor speed range is not empty."""
+        if abs(self.substeps * self.physics_dt - self.tick_dt) > 1e-9 * self.tick_dt:
+            raise ParameterError(node, "physics_dt", self.physics_dt,
+                                 f"the tick 1/attitude_rate = {self.tick_dt!r} s divided by a whole number")
+        rotor = self.vehicle.rotor
+        if rotor.speed_min >= rotor.speed_max:
+            raise ParameterError(node, "vehicle.rotor.speed_min", rotor.speed_min,
+                                 f"< vehicle.rotor.speed_max = {rotor.speed_max!r}")
+        self.scenario.validate(node, prefix="scenario.")
+
+
+# Layout of the constant per-run array the tick kernel reads (one argument instead of nine).
+_CONSTANTS = 0
+_MIXER = N_CONSTANTS  # 16 entries, row-major
+_SPIN = _MIXER + 16  # 4
+_THRUST_COEFFICIENT = _SPIN + 4
+_SPEED_MIN = _THRUST_COEFFICIENT + 1
+_SPEED_MAX = _SPEED_MIN + 1
+_DT = _SPEED_MAX + 1
+_COS_MAX_TILT = _DT + 1
+_MIN_ALTITUDE = _COS_MAX_TILT + 1
+_MODEL_SIZE = _MIN_ALTITUDE + 1
+
+
+@kernel
+def _measured(state: np.ndarray, scratch: np.ndarray, out: np.ndarray) -> None:
+    """The state as /quad/odom carries it: attitude through the quaternion."""
+    for i in range(state.shape[0]):
+        out[i] = state[i]
+    through_quaternion(out[3:6], scratch)
+
+
+@kernel
+def _plant_tick(rotor_speeds: np.ndarray, state: np.ndarray, model: np.ndarray, mass: float,
+                inertia: np.ndarray, method: int, n_steps: int, scratch: np.ndarray, out: np.ndarray) -> int:
+    """One call per tick: rotor speeds -> wrench (out[0:4]); integrate the tick (mean acceleration:
+    out[4:7]); the odometry of the new state (out[7:19]); check divergence."""
+    wrench = out[0:4]
+    gyro_speed = wrench_from_rotor_speeds(rotor_speeds, model[_SPEED_MIN], model[_SPEED_MAX],
+                                          model[_MIXER:_MIXER + 16].reshape((4, 4)),
+                                          model[_THRUST_COEFFICIENT], model[_SPIN:_SPIN + 4], wrench)
+    integrate(method, state, wrench[0], wrench[1:4], gyro_speed, mass, inertia,
+              model[_CONSTANTS:_CONSTANTS + N_CONSTANTS], model[_DT], n_steps, scratch, out[4:7])
+    _measured(state, scratch[0, 0:4], out[7:19])
+    for i in range(state.shape[0]):
+        if not math.isfinite(state[i]):
+            return _NOT_FINITE
+    for i in range(4):
+        if not math.isfinite(rotor_speeds[i]):
+            return _NOT_FINITE
+    if math.cos(state[3]) * math.cos(state[4]) < model[_COS_MAX_TILT]:  # R[2, 2] = cos(tilt)
+        return _TILT
+    if state[2] < model[_MIN_ALTITUDE]:
+        return _ALTITUDE
+    return _FINE
+
+
+class Simulator:
+    """True plant state and its one-tick integration.
+
+    Attributes: ``t`` [s] and ``k`` (current tick), ``n_ticks``, ``state`` (12, true), ``mass`` [kg] and
+    ``inertia`` (3,) [kg m^2] of the last integrated tick (before the first step: those at t = 0),
+    ``measured`` (12, the odometry of ``state``: attitude through the quaternion), and after each
+    step: ``wrench`` (T, tau_roll, tau_pitch, tau_yaw) the rotors applied,
+    ``accel_true`` (3, mean inertial acceleration over the tick, world) [m/s^2], ``params_changed``,
+    ``status`` (running, done, diverged) and ``reason``.
+    """
+
+    def __init__(self, params: SimulatorParams) -> None:
+        self.params = params
+        vehicle = params.vehicle
+        rotor = vehicle.rotor
+        self.tick_dt = params.tick_dt
+        self.n_ticks = round(params.duration * params.attitude_rate)
+        self._substeps = params.substeps
+        self._method = INTEGRATORS[params.integrator]
+        speed_min, speed_max = ((rotor.speed_min, rotor.speed_max) if params.rotor_limits
+                                else (0.0, math.inf))
+        self._model = np.empty(_MODEL_SIZE)
+        self._model[_CONSTANTS:_CONSTANTS + N_CONSTANTS] = plant_constants(vehicle)
+        self._model[_MIXER:_MIXER + 16] = mixer_matrix(rotor).ravel()
+        self._model[_SPIN:_SPIN + 4] = rotor.spin
+        self._model[_THRUST_COEFFICIENT] = rotor.thrust_coefficient
+        self._model[_SPEED_MIN] = speed_min
+        self._model[_SPEED_MAX] = speed_max
+        self._model[_DT] = self.tick_dt / self._substeps
+        self._model[_COS_MAX_TILT] = math.cos(math.radians(params.max_tilt_deg))
+        self._model[_MIN_ALTITUDE] = params.min_altitude
+        self._base_mass = vehicle.mass
+        self._base_inertia = np.array(vehicle.inertia, dtype=float)
+        self._schedule = MassSchedule(params.scenario)
+        self._scratch = np.zeros((SCRATCH_ROWS, S.SIZE))
+
+        self.k = 0
+        self.t = 0.0
+        self.state = np.zeros(S.SIZE)
+        self.state[S.POSITION] = params.initial_position
+        self.state[S.YAW] = params.initial_yaw
+        self.inertia = np.empty(3)
+        self._scales = self._schedule.scales(0.0)
+        self._apply_scales()
+        self._out = np.zeros(7 + S.SIZE)  # the tick kernel's outputs
+        self.wrench = self._out[0:4]
+        self.accel_true = self._out[4:7]
+        self.measured = self._out[7:]
+        _measured(self.state, self._scratch[0, 0:4], self.measured)
+        self.params_changed = False
+        self.status = RUNNING
+        self.reason = ""
+
+    def _apply_scales(self) -> None:
+        self.mass = self._base_mass * self._scales[0]
+        self.inertia[:] = self._base_inertia * self._scales[1]
+
+    def odometry(self, out: np.ndarray) -> None:
+        """The measured 12-state a receiver of /quad/odom decodes, into ``out`` (12,)."""
+        out[:] = self.measured
+
+    def step(self, rotor_speeds: np.ndarray) -> None:
+        """Integrate [t_k, t_k+1) with ``rotor_speeds`` (4,) [rad/s] held, then advance k."""
+        if self.status != RUNNING:
+            raise RuntimeError(f"simulator: step() called with status '{self.status}'")
+        scales = self._schedule.scales(self.t)
+        self.params_changed = scales != self._scales
+        if self.params_changed:
+            self._scales = scales
+            self._apply_scales()
+        cause = _plant_tick(rotor_speeds, self.state, self._model, self.mass, self.inertia, self._method,
+                            self._substeps, self._scratch, self._out)
+        self.k += 1
+        self.t = self.k * self.tick_dt
+        if cause != _FINE:
+            self.status = DIVERGED
+            self.reason = f"tick {self.k - 1} (state at t = {self.t:.3f} s): {self._cause_text(cause)}"
+        elif self.k >= self.n_ticks:
+            self.status = DONE
+            self.reason = f"reached t_end = {self.t:.3f} s after {self.k} ticks"
+
+    def _cause_text(self, cause: int) -> str:
+        s, p = self.state, self.params
+        if cause == _NOT_FINITE:
+            return "non-finite state or rotor speed"
+        if cause == _TILT:
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, math.cos(s[S.ROLL]) * math.cos(s[S.PITCH])))))
+            return f"tilt {tilt:.1f} deg over max_tilt_deg = {p.max_tilt_deg}"
+        return f"Z = {s[S.Z]:.3f} m below min_altitude = {p.min_altitude}"

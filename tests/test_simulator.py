@@ -1,0 +1,156 @@
+"""quad_sim.simulator: one tick of the plant, its reports (accel_true, params, status) and parameters."""
+import math
+
+import numpy as np
+import pytest
+
+from quad_msgs_py.parameters import ParameterError, flatten, from_flat
+from quad_sim import state as S
+from quad_sim.dynamics import rotation_matrix
+from quad_sim.scenario import ScenarioParams
+from quad_sim.simulator import DIVERGED, DONE, RUNNING, Simulator, SimulatorParams
+from quad_sim.vehicle_params import VehicleParams
+
+B = SimulatorParams().vehicle.rotor.thrust_coefficient
+G = SimulatorParams().vehicle.gravity
+
+
+def hover_speeds(mass):
+    return np.full(4, math.sqrt(mass * G / (4 * B)))
+
+
+def inertial_velocity(x):
+    r = np.empty((3, 3))
+    rotation_matrix(x[S.ROLL], x[S.PITCH], x[S.YAW], r)
+    return r @ x[S.BODY_VELOCITY], r
+
+
+def test_hovers_in_place_with_the_true_mass_and_starts_where_told():
+    sim = Simulator(SimulatorParams(initial_position=(0.5, -1.0, 2.0), initial_yaw=0.7))
+    assert sim.mass == pytest.approx(1.2 * 0.063) and sim.status == RUNNING and sim.n_ticks == 65000
+    np.testing.assert_allclose(sim.inertia, 1.2 * np.array(SimulatorParams().vehicle.inertia))
+    start = sim.state.copy()
+    for _ in range(200):
+        sim.step(hover_speeds(sim.mass))
+    assert not sim.params_changed
+    np.testing.assert_allclose(sim.state, start, atol=1e-12)
+    assert sim.k == 200 and sim.t == pytest.approx(0.2)
+    np.testing.assert_allclose(sim.wrench, [sim.mass * G, 0.0, 0.0, 0.0], atol=1e-15)
+
+
+def test_done_at_t_end():
+    sim = Simulator(SimulatorParams(duration=0.01))
+    speeds = hover_speeds(sim.mass)
+    for _ in range(9):
+        sim.step(speeds)
+        assert sim.status == RUNNING
+    sim.step(speeds)
+    assert sim.status == DONE and sim.k == sim.n_ticks == 10 and sim.t == pytest.approx(0.01)
+    assert "0.010" in sim.reason
+    with pytest.raises(RuntimeError):
+        sim.step(speeds)
+
+
+def test_diverged_on_a_non_finite_rotor_speed():
+    sim = Simulator(SimulatorParams())
+    sim.step(hover_speeds(sim.mass))
+    speeds = hover_speeds(sim.mass)
+    speeds[2] = math.nan
+    sim.step(speeds)
+    assert sim.status == DIVERGED
+    assert "tick 1" in sim.reason and "0.002" in sim.reason and "non-finite" in sim.reason
+
+
+def test_diverged_on_a_tilt_over_the_limit():
+    sim = Simulator(SimulatorParams(max_tilt_deg=10.0, initial_position=(0.0, 0.0, 1.0)))
+    speeds = hover_speeds(sim.mass)
+    speeds[[1, 2]] *= 1.05  # left rotors (2, 3) harder: positive roll, until over 10 deg
+    roll = []
+    while sim.status == RUNNING and sim.k < 2000:
+        sim.step(speeds)
+        roll.append(sim.state[S.ROLL])
+    assert sim.status == DIVERGED and "tilt" in sim.reason and f"tick {sim.k - 1}" in sim.reason
+    assert math.degrees(roll[-1]) > 10.0 > math.degrees(roll[-2]) > 0.0
+
+
+def test_diverged_below_the_minimum_altitude_in_free_fall():
+    no_drag = VehicleParams(drag_coefficients=(0.0, 0.0, 0.0))
+    sim = Simulator(SimulatorParams(min_altitude=-0.5, initial_position=(0.0, 0.0, 0.0), vehicle=no_drag))
+    idle = np.zeros(4)  # clamped to speed_min: a little thrust
+    while sim.status == RUNNING:
+        sim.step(idle)
+    assert sim.status == DIVERGED and "min_altitude" in sim.reason
+    a = G - 4 * B * 372.0 ** 2 / sim.mass  # net downward acceleration at idle
+    assert sim.t == pytest.approx(math.sqrt(2 * 0.5 / a), abs=2e-3)
+
+
+@pytest.mark.parametrize("integrator,physics_dt", [("euler", 0.001), ("euler", 0.00025), ("rk4", 0.0005)])
+def test_accel_true_is_the_finite_difference_of_the_inertial_velocity(integrator, physics_dt):
+    sim = Simulator(SimulatorParams(integrator=integrator, physics_dt=physics_dt))
+    sim.state[S.EULER] = (0.2, -0.15, 0.9)
+    sim.state[S.BODY_VELOCITY] = (1.5, -0.8, 0.4)
+    sim.state[S.BODY_RATES] = (0.5, 0.3, -0.2)
+    speeds = np.array([2100.0, 1900.0, 2000.0, 2050.0])
+    v0, r0 = inertial_velocity(sim.state)
+    sim.step(speeds)
+    v1, _ = inertial_velocity(sim.state)
+    np.testing.assert_allclose(sim.accel_true, (v1 - v0) / 1e-3, rtol=1e-10)
+    # Physics to O(dt): gravity + thrust along body z over the true mass + drag, in the world frame.
+    vb = np.array([1.5, -0.8, 0.4])
+    p = sim.params.vehicle
+    drag = -np.array(p.drag_coefficients) * p.air_density * np.array(p.drag_areas) * vb * np.abs(vb) / 2
+    expected = np.array([0.0, 0.0, -G]) + r0 @ (np.array([0.0, 0.0, sim.wrench[0]]) + drag) / sim.mass
+    np.testing.assert_allclose(sim.accel_true, expected, atol=0.02)
+    assert abs(sim.accel_true[0]) > 0.5  # tilted thrust: a real horizontal acceleration
+
+
+def test_mass_schedule_changes_the_plant_on_its_tick():
+    scenario = ScenarioParams(event_time=(0.005,), event_mass_scale=(1.0,), event_inertia_scale=(0.5,),
+                              event_ramp=(0.0,))
+    sim = Simulator(SimulatorParams(scenario=scenario))
+    speeds = hover_speeds(sim.mass)
+    changed, climb = [], []
+    for _ in range(8):
+        sim.step(speeds)
+        changed.append(sim.params_changed)
+        climb.append(sim.accel_true[2])
+    assert changed == [False] * 5 + [True] + [False] * 2
+    assert sim.mass == pytest.approx(0.063)
+    np.testing.assert_allclose(sim.inertia, 0.5 * np.array(sim.params.vehicle.inertia))
+    # From its tick on, the lighter vehicle climbs with the old hover thrust: T/m - g (from rest).
+    np.testing.assert_allclose(climb[:5], 0.0, atol=1e-12)
+    assert climb[5] == pytest.approx(1.2 * G - G, rel=1e-12)
+
+
+def test_ideal_rotors_are_not_clamped():
+    fast = np.full(4, 3000.0)
+    clamped, ideal = Simulator(SimulatorParams()), Simulator(SimulatorParams(rotor_limits=False))
+    clamped.step(fast)
+    ideal.step(fast)
+    assert clamped.wrench[0] == pytest.approx(4 * B * 2630.7 ** 2)
+    assert ideal.wrench[0] == pytest.approx(4 * B * 3000.0 ** 2)
+
+
+def test_odometry_passes_the_attitude_through_the_quaternion():
+    sim = Simulator(SimulatorParams(initial_yaw=4.0))
+    sim.state[S.BODY_VELOCITY] = (0.1, 0.2, 0.3)
+    sim.step(hover_speeds(sim.mass))
+    odom = np.empty(S.SIZE)
+    sim.odometry(odom)
+    assert odom[S.YAW] == pytest.approx(4.0 - 2 * math.pi, abs=1e-12)
+    assert sim.state[S.YAW] == pytest.approx(4.0)
+    np.testing.assert_array_equal(np.delete(odom, S.EULER), np.delete(sim.state, S.EULER))
+
+
+def test_validate_physics_dt_must_divide_the_tick():
+    values = flatten(SimulatorParams())
+    from_flat(SimulatorParams, {**values, "physics_dt": 0.00025}, "simulator")
+    with pytest.raises(ParameterError) as err:
+        from_flat(SimulatorParams, {**values, "physics_dt": 0.0003}, "simulator")
+    assert err.value.name == "physics_dt"
+    with pytest.raises(ParameterError) as err:
+        from_flat(SimulatorParams, {**values, "scenario.event_ramp": [0.0, 1.0]}, "simulator")
+    assert err.value.name == "scenario.event_ramp"
+    with pytest.raises(ParameterError) as err:
+        from_flat(SimulatorParams, {**values, "integrator": "leapfrog"}, "simulator")
+    assert "euler | rk4" in str(err.value)
