@@ -6,7 +6,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from quad_sim import state as S
-from quad_sim.dynamics import (AERO_RESTORING, ARM, EULER, RK4, ROTATIONAL_DRAG, SCRATCH_ROWS,
+from quad_sim.dynamics import (AERO_RESTORING, ARM, DRAG_COEFFICIENT, EULER, GRAVITY, RK4, ROTATIONAL_DRAG,
+                               SCRATCH_ROWS,
                                derivative, euler_rate_matrix, inertial_velocity, integrate, plant_constants,
                                rotation_matrix)
 from quad_sim.rotor import mixer_matrix, wrench_from_rotor_speeds
@@ -167,6 +168,53 @@ def test_gyroscopic_term_is_minus_omega_cross_rotor_angular_momentum():
     change = deriv(x, gyro=gyro)[S.BODY_RATES] - deriv(x)[S.BODY_RATES]
     np.testing.assert_allclose(change, expected, rtol=1e-12)
     assert np.all(np.abs(expected[:2]) > 0.0)
+
+
+def torque_and_force_free(x, duration=0.5, dt=1e-4):
+    """RK4 flight with gravity, drag, restoring, air resistance and rotor inertia set to zero."""
+    c = CONSTANTS.copy()
+    c[GRAVITY] = 0.0
+    c[DRAG_COEFFICIENT:DRAG_COEFFICIENT + 3] = 0.0
+    c[AERO_RESTORING] = 0.0
+    c[ROTATIONAL_DRAG:ROTATIONAL_DRAG + 3] = 0.0
+    integrate(RK4, x, 0.0, np.zeros(3), 0.0, VEHICLE.mass, np.array(VEHICLE.inertia), c, dt,
+              round(duration / dt), np.zeros((SCRATCH_ROWS, S.SIZE)), np.empty(3))
+
+
+def test_without_forces_the_inertial_velocity_is_constant_while_the_body_spins():
+    """The transport terms (rv - qw, ...) of eq (5) are -omega x V^b: they only rotate V^b."""
+    x = np.zeros(S.SIZE)
+    x[S.EULER] = (0.3, -0.2, 0.5)
+    x[S.BODY_VELOCITY] = (1.0, -0.5, 0.8)
+    x[S.BODY_RATES] = (1.2, -0.7, 2.0)
+    v0 = np.empty(3)
+    inertial_velocity(x, v0)
+    body0 = x[S.BODY_VELOCITY].copy()
+    torque_and_force_free(x)
+    v1 = np.empty(3)
+    inertial_velocity(x, v1)
+    np.testing.assert_allclose(v1, v0, atol=1e-9)
+    assert np.abs(x[S.BODY_VELOCITY] - body0).max() > 0.1
+
+
+def test_torque_free_rotation_conserves_world_angular_momentum_and_energy():
+    """The coupling terms qr (J_y - J_z) / J_x, ... of eq (4) are -omega x I omega."""
+    inertia = np.array(VEHICLE.inertia)
+    x = np.zeros(S.SIZE)
+    x[S.EULER] = (0.2, 0.4, -1.0)
+    x[S.BODY_RATES] = (3.0, -2.0, 4.0)
+
+    def momentum_energy():
+        w = x[S.BODY_RATES]
+        return rot(*x[S.EULER]) @ (inertia * w), 0.5 * np.dot(w, inertia * w)
+
+    h0, e0 = momentum_energy()
+    rates0 = x[S.BODY_RATES].copy()
+    torque_and_force_free(x)
+    h1, e1 = momentum_energy()
+    np.testing.assert_allclose(h1, h0, rtol=1e-8, atol=1e-8 * np.linalg.norm(h0))
+    assert e1 == pytest.approx(e0, rel=1e-8)
+    assert np.abs(x[S.BODY_RATES] - rates0).max() > 0.1  # the rates did change (Jx != Jy != Jz)
 
 
 def flight(method, dt, duration=0.2):
