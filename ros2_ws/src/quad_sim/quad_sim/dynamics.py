@@ -9,7 +9,9 @@ scenario changes them in flight.
 
 Where eq (4) as printed is inconsistent, we read it as follows (see ``derivative``): the yaw row's
 air resistance uses k_phi (printed k_psi in all three rows; the text defines k_phi for yaw) and the
-pitch row k_theta; the yaw torque is tau_phi / J_z (printed tau_psi / J_z).
+pitch row k_theta; the yaw torque is tau_phi / J_z (printed tau_psi / J_z). The air resistance is
+k_i l times the Euler rate, as printed, although section 3.3's k_psi = sqrt(2) k_res l / 2 already
+holds one factor l.
 """
 from __future__ import annotations
 
