@@ -19,16 +19,19 @@ from quad_mrac.position_controller_template import NeuralNetworkParams
 def hidden_layer(v: np.ndarray, x_nn: np.ndarray, z: np.ndarray, s: np.ndarray, ds: np.ndarray) -> None:
     """z = V' x_nn; s = [1, sigma(z)]; ds = diagonal of sigma-dot (15)."""
     n_in, n_hidden = v.shape
+    for j in range(n_hidden):
+        z[j] = 0.0
+    for i in range(n_in):  # row-major V: the inner loop runs along contiguous memory
+        xi = x_nn[i]
+        for j in range(n_hidden):
+            z[j] += v[i, j] * xi
     s[0] = 1.0
     for j in range(n_hidden):
-        acc = 0.0
-        for i in range(n_in):
-            acc += v[i, j] * x_nn[i]
-        z[j] = acc
-        if acc >= 0.0:
-            sig = 1.0 / (1.0 + math.exp(-acc))
+        zj = z[j]
+        if zj >= 0.0:
+            sig = 1.0 / (1.0 + math.exp(-zj))
         else:
-            ex = math.exp(acc)
+            ex = math.exp(zj)
             sig = ex / (1.0 + ex)
         s[j + 1] = sig
         ds[j] = sig * (1.0 - sig)

@@ -18,6 +18,12 @@ BODY_FRAME = "base_link"  # FLU
 
 
 @kernel
+def wrap_angle(angle: float) -> float:
+    """angle in [-pi, pi) [rad]."""
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@kernel
 def quaternion_from_euler(roll: float, pitch: float, yaw: float, out: np.ndarray) -> None:
     """(x, y, z, w) of Rz(yaw) Ry(pitch) Rx(roll) into ``out`` (4,)."""
     cr, sr = math.cos(0.5 * roll), math.sin(0.5 * roll)
@@ -48,3 +54,13 @@ def through_quaternion(euler: np.ndarray, scratch: np.ndarray) -> None:
     quaternion a sender encodes (the odometry and reference round trip); scratch: (4,)."""
     quaternion_from_euler(euler[0], euler[1], euler[2], scratch)
     euler_from_quaternion(scratch[0], scratch[1], scratch[2], scratch[3], euler)
+
+
+@kernel
+def yaw_through_quaternion(yaw: float) -> float:
+    """The yaw setpoint a receiver decodes from quaternion(0, 0, yaw) (the reference round trip)."""
+    q = np.empty(4)
+    e = np.empty(3)
+    quaternion_from_euler(0.0, 0.0, yaw, q)
+    euler_from_quaternion(q[0], q[1], q[2], q[3], e)
+    return e[2]

@@ -7,23 +7,17 @@ inputs (Case I style). Torque: tau = I_bar nu with the nominal inertia.
 """
 from __future__ import annotations
 
-import math
 from typing import ClassVar
 
 import numpy as np
 
+from quad_msgs_py.frames import wrap_angle
 from quad_msgs_py.jit import kernel, view1
 from quad_mrac.attitude_controller_template import (AttitudeController, AttitudeControllerParams,
                                                     AttitudeTelemetry)
 from quad_mrac.mrac_law import NN_INPUTS_WITH_CONTROL, R, U, X_NN, X_P, MracLaw, MracSetup, mrac_step
 from quad_mrac.mrac_law import nn_inputs
 from quad_sim.dynamics import euler_rate_entries
-
-
-@kernel
-def wrap_angle(angle: float) -> float:
-    """angle in [-pi, pi)."""
-    return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
 
 @kernel

@@ -17,7 +17,7 @@ import numpy as np
 from quad_msgs_py.jit import kernel
 from quad_mrac.attitude_controller_template import (AttitudeController, AttitudeControllerParams,
                                                     AttitudeTelemetry)
-from quad_mrac.attitude_controllers.mrac_nn import wrap_angle
+from quad_msgs_py.frames import wrap_angle
 from quad_sim.state import EULER, BODY_RATES
 
 _ANGLE = EULER.start

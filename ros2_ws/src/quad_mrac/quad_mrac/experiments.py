@@ -1,0 +1,37 @@
+"""The article's experiment set (section 3.3) and one offline run written to disk.
+
+Each experiment is a list of ``--set`` overrides on top of a scenario config (paper.yaml or
+paper_T10.yaml), so the offline runner and the graph's experiment command run the same six.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from quad_mrac.closed_loop import ClosedLoop, ProgressCallback
+from quad_mrac.metrics import run_metrics
+from quad_mrac.run_config import RunConfig
+
+EXPERIMENTS: dict[str, list[str]] = {
+    "case1": ["position_controller.mode=case1"],
+    "case2_zero": ["position_controller.mode=case2", "position_controller.case2.initial_gains=zero"],
+    "case2_baseline": ["position_controller.mode=case2",
+                       "position_controller.case2.initial_gains=baseline"],
+    "baseline": ["position_controller.mode=baseline"],
+    # "the PID-controllers of altitude, attitude and position from the ParrotMinidroneHover project"
+    "pid": ["position_controller.mode=pid", "attitude_controller.mode=pid"],
+    "pid_nn": ["position_controller.mode=pid_nn", "attitude_controller.mode=pid"],
+}
+
+
+def run_offline(cfg: RunConfig, out: Path | None, progress: ProgressCallback | None = None) -> dict:
+    """Run ``cfg`` through the closed loop; write out/series.npz and out/metrics.json (if ``out``)."""
+    loop = ClosedLoop(cfg)
+    result = loop.run(progress)
+    metrics = run_metrics(result.series, cfg, result.status, result.reason, result.wall_s)
+    metrics["startup_s"] = result.startup_s
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        result.series.save(out / "series.npz")
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    return metrics

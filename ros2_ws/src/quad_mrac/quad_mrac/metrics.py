@@ -1,0 +1,130 @@
+"""The run's time series and the metrics of metrics.json (../shared/DESIGN.md), from either source.
+
+The offline runner fills a :class:`TimeSeries` tick by tick; the bag analysis rebuilds the same
+series from the recorded topics (position-rate signals held between their ticks, as the attitude
+loop holds them). :func:`compute_metrics` is the only place a metric is defined.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from quad_sim import state as S
+
+if TYPE_CHECKING:
+    from quad_mrac.run_config import RunConfig
+
+XY_WINDOW = (5.0, 65.0)  # the figure-eight phase of the article [s]
+Z_WINDOWS = {"z_err_30_35": (30.0, 35.0), "z_err_60_65": (60.0, 65.0)}  # before/after the mass step
+
+
+@dataclass
+class TimeSeries:
+    """One row per lockstep tick k (t_k = k / attitude_rate); the signals of that tick."""
+    t: np.ndarray  # (n,) [s]
+    state: np.ndarray  # (n, 12) measured state (odometry) at t_k
+    reference: np.ndarray  # (n, 10) trajectory generator output
+    u: np.ndarray  # (n, 3) position controller output of eq (11) in force at t_k [m/s^2]
+    delta_hat: np.ndarray  # (n, 3) NN output (13) [m/s^2]; zeros without NN
+    x_ref: np.ndarray  # (n, 6) reference-model state; zeros without one
+    nn_norms: np.ndarray  # (n, 2) ||W_hat||_F, ||V_hat||_F
+    attitude_cmd: np.ndarray  # (n, 4) roll_d, pitch_d, yaw_d [rad], T [N]
+    rotor_speeds: np.ndarray  # (n, 4) motor command [rad/s]
+    rotor_thrusts: np.ndarray  # (n, 4) commanded rotor thrusts [N]
+    accel_true: np.ndarray  # (n, 3) true inertial acceleration, mean over [t_k, t_k+1) [m/s^2]
+    mass: np.ndarray  # (n,) true mass over [t_k, t_k+1) [kg]
+    inertia: np.ndarray  # (n, 3) true inertia diagonal [kg m^2]
+    attitude_torque: np.ndarray  # (n, 3) attitude controller torques [N m]
+    attitude_x_ref: np.ndarray  # (n, 6) attitude reference-model state; zeros for pid
+    attitude_delta_hat: np.ndarray  # (n, 3) attitude NN output [rad/s^2]; zeros for pid
+    theta: np.ndarray  # (n, 27) Case II gains theta_hat (row-major 9x3); (n, 0) otherwise
+
+    @classmethod
+    def allocate(cls, n: int, theta_size: int) -> "TimeSeries":
+        """Zero-filled series for n ticks."""
+        widths = {"t": 0, "mass": 0, "state": S.SIZE, "reference": S.REF_SIZE, "u": 3, "delta_hat": 3,
+                  "x_ref": 6, "nn_norms": 2, "attitude_cmd": S.ATT_SIZE, "rotor_speeds": 4,
+                  "rotor_thrusts": 4, "accel_true": 3, "inertia": 3, "attitude_torque": 3,
+                  "attitude_x_ref": 6, "attitude_delta_hat": 3, "theta": theta_size}
+        return cls(**{name: np.zeros(n) if w == 0 and name in ("t", "mass") else np.zeros((n, w))
+                      for name, w in widths.items()})
+
+    def truncated(self, n: int) -> "TimeSeries":
+        """The first n ticks."""
+        return TimeSeries(**{f.name: getattr(self, f.name)[:n] for f in fields(self)})
+
+    def save(self, path: str | Path) -> None:
+        np.savez_compressed(path, **{f.name: getattr(self, f.name) for f in fields(self)})
+
+    @classmethod
+    def load(cls, path: str | Path) -> "TimeSeries":
+        with np.load(path) as data:
+            return cls(**{f.name: data[f.name] for f in fields(cls)})
+
+    @property
+    def delta_ideal(self) -> np.ndarray:
+        """Delta_ideal = a_true - u (eq 9, Case I): what the compensator should output."""
+        return self.accel_true - self.u
+
+
+def _window(t: np.ndarray, lo: float, hi: float, dt: float) -> np.ndarray | None:
+    """Mask of t in [lo, hi), or None if the run did not reach the whole window."""
+    if t.size == 0 or t[-1] + dt < hi - 1e-9 or t[0] > lo + 1e-9:
+        return None
+    return (t >= lo - 1e-9) & (t < hi - 1e-9)
+
+
+def _float(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def compute_metrics(series: TimeSeries, dt: float, uses_nn: bool, gravity: float = 9.81) -> dict[str, Any]:
+    """The metrics of DESIGN.md from a series with tick period ``dt`` [s]; a window the run did not
+    reach is None. Run identity (status, modes, wall time) is added by the caller."""
+    t, st, ref = series.t, series.state, series.reference
+    out: dict[str, Any] = {"duration_s": float(len(t) * dt), "ticks": int(len(t))}
+    xy = _window(t, *XY_WINDOW, dt)
+    if xy is None:
+        out.update(xy_ise=None, xy_ise_ref=None, delta_rms_err=None, delta_rms=None)
+    else:
+        e = st[xy, S.X:S.Y + 1] - ref[xy, 0:2]
+        out["xy_ise"] = _float(np.sum(e * e) * dt)
+        has_ref = bool(np.any(series.x_ref))
+        e_ref = st[xy][:, [S.X, S.Y]] - series.x_ref[xy][:, [0, 2]]
+        out["xy_ise_ref"] = _float(np.sum(e_ref * e_ref) * dt) if has_ref else None
+        ideal = series.delta_ideal[xy]
+        if uses_nn:
+            err = series.delta_hat[xy] - ideal
+            out["delta_rms_err"] = _float(math.sqrt(np.mean(np.sum(err * err, axis=1))))
+            out["delta_rms"] = _float(math.sqrt(np.mean(np.sum(ideal * ideal, axis=1))))
+        else:
+            out["delta_rms_err"] = out["delta_rms"] = None
+    for key, (lo, hi) in Z_WINDOWS.items():
+        m = _window(t, lo, hi, dt)
+        out[key] = None if m is None else _float(np.mean(ref[m, 2] - st[m, S.Z]))
+    if len(t):
+        cos_tilt = np.clip(np.cos(st[:, S.ROLL]) * np.cos(st[:, S.PITCH]), -1.0, 1.0)
+        out["max_tilt_deg"] = _float(np.degrees(np.nanmax(np.arccos(cos_tilt))))
+        weight = series.mass * gravity
+        out["max_thrust_to_weight"] = _float(np.nanmax(series.rotor_thrusts.sum(axis=1) / weight))
+    else:
+        out["max_tilt_deg"] = out["max_thrust_to_weight"] = None
+    return out
+
+
+NN_MODES = ("case1", "case2", "pid_nn")
+
+
+def run_metrics(series: TimeSeries, cfg: "RunConfig", status: str, reason: str, wall_s: float) -> dict[str, Any]:
+    """metrics.json of one run: identity, status and :func:`compute_metrics` (offline and graph alike)."""
+    pos = cfg.position_controller
+    dt = 1.0 / cfg.simulator.attitude_rate
+    sim_time = len(series.t) * dt
+    return {"position_mode": pos.mode, "attitude_mode": cfg.attitude_controller.mode,
+            "config": cfg.source, "status": status, "reason": reason,
+            **compute_metrics(series, dt, pos.mode in NN_MODES, cfg.simulator.vehicle.gravity),
+            "wall_s": float(wall_s), "rtf": float(sim_time / wall_s) if wall_s > 0 else None}
