@@ -61,3 +61,17 @@ def test_config_errors_are_one_line(tmp_path):
         node_params(load_params_file(typo), "simulator", PositionControllerParams, NODES)
     with pytest.raises(ConfigError, match="NODE.PARAM=VALUE"):
         parse_override("mode=pid")
+
+
+def test_nested_defaults_of_the_parent_survive_a_partial_override():
+    from quad_mrac.attitude_controller_template import AttitudeControllerParams
+    default = AttitudeControllerParams()
+    p = from_flat(AttitudeControllerParams, {"mrac.nn.gamma_w": 3.0}, "attitude_controller")
+    assert p.mrac.nn.gamma_w == 3.0
+    assert p.mrac.nn.hidden == default.mrac.nn.hidden != 50  # the attitude NN's own default
+    assert p.mrac.reference_model == default.mrac.reference_model
+
+
+def test_exponent_without_a_dot_is_a_float_as_in_ros2():
+    assert parse_override("position_controller.nn.gamma_v=1e-8")[2] == 1e-8
+    assert parse_override("position_controller.nn.hidden=5")[2] == 5

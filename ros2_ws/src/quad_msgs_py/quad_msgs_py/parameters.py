@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import typing
 from dataclasses import MISSING, fields, is_dataclass
 from pathlib import Path
@@ -21,6 +22,17 @@ import yaml
 
 T = TypeVar("T")
 WILDCARD = "/**"
+
+
+class _Loader(yaml.SafeLoader):
+    """YAML 1.1 reads ``1e-8`` (no dot) as a string; ROS 2's parameter parser reads it as a double."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)(?:[eE][-+]?[0-9]+)?$"
+               r"|^[-+]?\.(?:inf|Inf|INF)$|^\.(?:nan|NaN|NAN)$"),
+    list("-+0123456789."))
 
 
 class ParameterError(ValueError):
@@ -134,28 +146,31 @@ def _check(node: str, name: str, f: dataclasses.Field, typ: Any, value: Any) -> 
     return value
 
 
-def from_flat(cls: type[T], values: Mapping[str, Any], node: str, prefix: str = "") -> T:
-    """Build ``cls`` from a flat {dotted name: value} mapping; unknown names are an error."""
-    known = set(flatten(cls()).keys()) if not prefix else None
-    if known is not None:
-        unknown = sorted(set(values) - known)
-        if unknown:
-            raise ParameterError(node, unknown[0], values[unknown[0]],
-                                 "one of the declared parameters: " + ", ".join(sorted(known)))
-    hints = _field_types(cls)
-    kwargs: dict[str, Any] = {}
-    for f in fields(cls):
-        name = prefix + f.name
-        typ = hints[f.name]
-        if is_dataclass(typ):
-            kwargs[f.name] = from_flat(typ, values, node, name + ".")
-        elif name in values:
-            kwargs[f.name] = _check(node, name, f, typ, values[name])
-    obj = cls(**kwargs)
+def from_flat(cls: type[T], values: Mapping[str, Any], node: str) -> T:
+    """Build ``cls`` from a flat {dotted name: value} mapping over its defaults (nested defaults
+    included); unknown names are an error."""
+    known = set(flatten(cls()).keys())
+    unknown = sorted(set(values) - known)
+    if unknown:
+        raise ParameterError(node, unknown[0], values[unknown[0]],
+                             "one of the declared parameters: " + ", ".join(sorted(known)))
+    obj = _override(cls(), values, node, "")
     validate = getattr(obj, "validate", None)
-    if validate is not None and not prefix:
+    if validate is not None:
         validate(node)
     return obj
+
+
+def _override(base: T, values: Mapping[str, Any], node: str, prefix: str) -> T:
+    hints = _field_types(type(base))
+    changes: dict[str, Any] = {}
+    for f in fields(base):
+        name = prefix + f.name
+        if is_dataclass(hints[f.name]):
+            changes[f.name] = _override(getattr(base, f.name), values, node, name + ".")
+        elif name in values:
+            changes[f.name] = _check(node, name, f, hints[f.name], values[name])
+    return dataclasses.replace(base, **changes)
 
 
 def _flatten_yaml(tree: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
@@ -178,7 +193,7 @@ def load_params_file(path: str | Path) -> dict[str, dict[str, Any]]:
     if not path.is_file():
         raise ConfigError(f"config file not found: {path}")
     try:
-        tree = yaml.safe_load(path.read_text())
+        tree = yaml.load(path.read_text(), Loader=_Loader)
     except yaml.YAMLError as exc:
         raise ConfigError(f"config file {path} is not valid YAML: {exc}".splitlines()[0]) from None
     if not isinstance(tree, Mapping):
@@ -201,7 +216,7 @@ def parse_override(text: str) -> tuple[str, str, Any]:
     key, raw = text.split("=", 1)
     node, param = key.split(".", 1)
     try:
-        value = yaml.safe_load(raw) if raw != "" else ""
+        value = yaml.load(raw, Loader=_Loader) if raw != "" else ""
     except yaml.YAMLError:
         value = raw
     return node, param, value
