@@ -1,0 +1,360 @@
+"""Reading rosbag2 MCAP bags (ours or any ``ros2 bag record -s mcap`` bag), for the analysis.
+
+:class:`BagReader` opens a bag directory (or its ``.mcap`` file), lists the topics with their types,
+QoS and message counts, and iterates the messages in file order as raw CDR bytes or decoded with
+``mcap_ros2``. A file cut short (recorder killed, disk full) is read as far as its last complete
+chunk and reported as truncated. Every problem is a :class:`BagError` with a one-line message.
+"""
+from __future__ import annotations
+
+import struct
+import zlib
+from dataclasses import dataclass
+from io import BytesIO
+from pathlib import Path
+from typing import Any, Callable, Iterable, Iterator, NamedTuple
+
+import numpy as np
+import yaml
+import zstandard
+from mcap.data_stream import ReadDataStream
+from mcap.opcode import Opcode
+from mcap.records import Channel, ChunkIndex, Footer, Metadata, Schema, Statistics
+from mcap_ros2.decoder import DecoderFactory
+
+MAGIC = b"\x89MCAP0\r\n"
+_RECORD = struct.Struct("<BQ")  # opcode, body length
+_MESSAGE = struct.Struct("<HIQQ")  # channel, sequence, log time, publish time
+_CHUNK = struct.Struct("<QQQI")  # start time, end time, uncompressed size, uncompressed crc
+_FOOTER_SIZE = 1 + 8 + 8 + 8 + 4
+_PARSERS = {Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read, Opcode.METADATA: Metadata.read,
+            Opcode.STATISTICS: Statistics.read, Opcode.CHUNK_INDEX: ChunkIndex.read,
+            Opcode.FOOTER: Footer.read}
+
+
+class BagError(Exception):
+    """A bag that cannot be used as asked; the message is one line naming the bag and the problem."""
+
+
+@dataclass(frozen=True)
+class TopicInfo:
+    name: str
+    type: str  # pkg/msg/Type
+    count: int  # messages in the readable part of the bag
+    offered_qos_profiles: str  # YAML, as in the channel metadata
+    type_hash: str  # RIHS01_..., "" when the writer did not record it
+
+
+class RawMessage(NamedTuple):
+    topic: str
+    log_time: int  # ns (receive time)
+    publish_time: int  # ns
+    data: bytes  # CDR, with its 4-byte encapsulation header
+
+
+class DecodedMessage(NamedTuple):
+    topic: str
+    log_time: int
+    publish_time: int
+    message: Any  # mcap_ros2 dynamic object: attributes named as the .msg fields
+
+
+class Stacked(NamedTuple):
+    log_time: np.ndarray  # (n,) int64 ns
+    publish_time: np.ndarray  # (n,) int64 ns
+    data: np.ndarray  # (n, size) uint8: row i = CDR bytes of message i (read-only)
+
+
+def _parse(opcode: int, body: bytes) -> Any:
+    return _PARSERS[opcode](ReadDataStream(BytesIO(body)))
+
+
+class _Truncated(Exception):
+    """Internal: the record at ``pos`` is incomplete or damaged."""
+
+    def __init__(self, pos: int, why: str) -> None:
+        super().__init__(why)
+        self.pos, self.why = pos, why
+
+
+def _find_mcap(path: Path) -> Path:
+    if not path.exists():
+        raise BagError(f"bag not found: {path}")
+    if path.is_file():
+        return path
+    listed = path / "metadata.yaml"
+    if listed.is_file():
+        try:
+            info = yaml.safe_load(listed.read_text())["rosbag2_bagfile_information"]
+            candidate = path / info["relative_file_paths"][0]
+        except (yaml.YAMLError, KeyError, IndexError, TypeError):
+            raise BagError(f"{listed} is not a rosbag2 metadata file") from None
+        if candidate.is_file():
+            return candidate
+    default = path / f"{path.name}_0.mcap"
+    if default.is_file():
+        return default
+    found = sorted(path.glob("*.mcap"))
+    if len(found) == 1:
+        return found[0]
+    raise BagError(f"{path} holds no MCAP file" if not found else f"{path} holds several MCAP files")
+
+
+class BagReader:
+    """An opened bag. ``truncated`` tells whether the file was cut short (then ``problem`` says where
+    and ``dropped_bytes`` how much could not be read); with ``strict=True`` that is an error."""
+
+    def __init__(self, path: str | Path, strict: bool = False) -> None:
+        given = Path(path)
+        self.mcap_path = _find_mcap(given)
+        self.path = self.mcap_path.parent
+        try:
+            self._data = self.mcap_path.read_bytes()
+        except OSError as exc:
+            raise BagError(f"cannot read {self.mcap_path}: {exc.strerror}") from None
+        if not self._data.startswith(MAGIC):
+            raise BagError(f"{self.mcap_path} is not an MCAP file (no MCAP magic at the start)")
+        self.schemas: dict[int, Schema] = {}
+        self.channels: dict[int, Channel] = {}
+        self.compressions: set[str] = set()
+        self.truncated = False
+        self.problem: str | None = None
+        self.dropped_bytes = 0
+        self._rosbag2: dict[str, Any] = {}
+        self._data_end = len(self._data)
+        self._counts: dict[int, int] = {}
+        self._profile = ""
+        self._complete = False  # the file ends with a footer and the closing magic
+        if not self._read_summary():
+            self._scan()
+        if self._profile != "ros2":
+            raise BagError(f"{self.mcap_path} is an MCAP file of profile {self._profile!r}, not a ROS 2 bag")
+        if strict and self.truncated:
+            raise BagError(f"{self.mcap_path} is truncated: {self.problem}")
+        self._decoders = DecoderFactory()
+
+    # -- what the bag holds -----------------------------------------------------------------------
+    @property
+    def topics(self) -> dict[str, TopicInfo]:
+        return {c.topic: TopicInfo(c.topic, self.schemas[c.schema_id].name, self._counts.get(c.id, 0),
+                                   c.metadata.get("offered_qos_profiles", ""),
+                                   c.metadata.get("topic_type_hash", ""))
+                for c in self.channels.values()}
+
+    def counts(self) -> dict[str, int]:
+        """Messages per topic in the readable part of the bag."""
+        return {c.topic: self._counts.get(c.id, 0) for c in self.channels.values()}
+
+    @property
+    def ros_distro(self) -> str:
+        return str(self._rosbag2.get("ros_distro", ""))
+
+    @property
+    def rosbag2_metadata(self) -> dict[str, Any]:
+        """The last ``rosbag2`` metadata record of the MCAP file (serialized BagMetadata)."""
+        return dict(self._rosbag2)
+
+    def require(self, *topics: str) -> None:
+        """Raise BagError naming the first of ``topics`` that the bag lacks."""
+        known = self.topics
+        for topic in topics:
+            if topic not in known:
+                raise BagError(f"{self.path} lacks topic {topic} (it has {', '.join(sorted(known)) or 'none'})")
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
+        """Messages in file order (= receive order for our recorder), optionally of some topics only."""
+        names = {c.id: c.topic for c in self.channels.values()}
+        wanted = None
+        if topics is not None:
+            topics = list(topics)
+            self.require(*topics)
+            wanted = {c.id for c in self.channels.values() if c.topic in topics}
+        unpack = _MESSAGE.unpack_from
+        for records in self._record_blocks():
+            pos, end = 0, len(records)
+            while pos < end:
+                opcode, length = _RECORD.unpack_from(records, pos)
+                start = pos + 9
+                pos = start + length
+                if opcode == Opcode.MESSAGE:
+                    channel, _, log_time, publish_time = unpack(records, start)
+                    if wanted is None or channel in wanted:
+                        yield RawMessage(names[channel], log_time, publish_time, records[start + 22:pos])
+
+    def stacked(self, topic: str) -> Stacked:
+        """All messages of a topic as one (n, size) uint8 array, for vectorised field extraction
+        (per-message decoding costs 40-120 us in Python; a fixed-layout topic needs none). Every
+        message of the topic must have the same size."""
+        log_times, publish_times, rows = [], [], []
+        for msg in self.messages([topic]):
+            log_times.append(msg.log_time)
+            publish_times.append(msg.publish_time)
+            rows.append(msg.data)
+        sizes = {len(r) for r in rows}
+        if len(sizes) > 1:
+            raise BagError(f"{self.path}: messages of {topic} differ in size ({min(sizes)}-{max(sizes)} bytes)")
+        data = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(len(rows), sizes.pop() if rows else 0)
+        return Stacked(np.array(log_times, dtype=np.int64), np.array(publish_times, dtype=np.int64), data)
+
+    def decoder(self, topic: str) -> Callable[[bytes], Any]:
+        """The mcap_ros2 decoder of a topic's messages (CDR bytes -> object)."""
+        self.require(topic)
+        channel = next(c for c in self.channels.values() if c.topic == topic)
+        decode = self._decoders.decoder_for("cdr", self.schemas[channel.schema_id])
+        if decode is None:
+            raise BagError(f"{self.path}: topic {topic} is not a CDR topic with a ros2msg schema")
+        return decode
+
+    def decoded(self, topics: Iterable[str] | None = None) -> Iterator[DecodedMessage]:
+        """Messages decoded to Python objects (``mcap_ros2``)."""
+        decoders: dict[str, Callable[[bytes], Any]] = {}
+        for msg in self.messages(topics):
+            decode = decoders.get(msg.topic)
+            if decode is None:
+                decode = decoders[msg.topic] = self.decoder(msg.topic)
+            yield DecodedMessage(msg.topic, msg.log_time, msg.publish_time, decode(msg.data))
+
+    # -- parsing ----------------------------------------------------------------------------------
+    def _learn(self, opcode: int, body: bytes) -> None:
+        record = _parse(opcode, body)
+        if opcode == Opcode.SCHEMA:
+            self.schemas[record.id] = record
+        elif opcode == Opcode.CHANNEL:
+            self.channels[record.id] = record
+        elif opcode == Opcode.METADATA and record.name == "rosbag2":
+            self._learn_rosbag2(record)
+
+    def _learn_rosbag2(self, record: Metadata) -> None:
+        try:
+            self._rosbag2 = yaml.safe_load(record.metadata.get("serialized_metadata", "")) or {}
+        except yaml.YAMLError:
+            self._rosbag2 = {}
+
+    def _header(self) -> int:
+        """Parse the Header record; returns the offset of the first data record."""
+        try:
+            opcode, length = _RECORD.unpack_from(self._data, len(MAGIC))
+        except struct.error:
+            raise BagError(f"{self.mcap_path} is truncated before its MCAP header") from None
+        stream = ReadDataStream(BytesIO(self._data[len(MAGIC) + 9:len(MAGIC) + 9 + length]))
+        if opcode != Opcode.HEADER:
+            raise BagError(f"{self.mcap_path} is not an MCAP file (no header record)")
+        self._profile = stream.read_prefixed_string()
+        return len(MAGIC) + 9 + length
+
+    def _read_summary(self) -> bool:
+        """Use the summary of a complete file; False when there is none (cut short, or no summary)."""
+        data = self._data
+        self._header()
+        if len(data) < 2 * len(MAGIC) + _FOOTER_SIZE or not data.endswith(MAGIC):
+            return False
+        footer_at = len(data) - len(MAGIC) - _FOOTER_SIZE
+        opcode, _ = _RECORD.unpack_from(data, footer_at)
+        if opcode != Opcode.FOOTER:
+            return False
+        footer = _parse(Opcode.FOOTER, data[footer_at + 9:footer_at + _FOOTER_SIZE])
+        self._complete = True
+        if footer.summary_start == 0:
+            return False
+        statistics = None
+        pos = footer.summary_start
+        while pos < footer_at:
+            opcode, length = _RECORD.unpack_from(data, pos)
+            body = data[pos + 9:pos + 9 + length]
+            if opcode in (Opcode.SCHEMA, Opcode.CHANNEL):
+                self._learn(opcode, body)
+            elif opcode == Opcode.STATISTICS:
+                statistics = _parse(opcode, body)
+            elif opcode == Opcode.CHUNK_INDEX:
+                self.compressions.add(_parse(opcode, body).compression)
+            elif opcode == Opcode.METADATA_INDEX:
+                offset = struct.unpack_from("<Q", body)[0]
+                _, meta_length = _RECORD.unpack_from(data, offset)
+                meta = _parse(Opcode.METADATA, data[offset + 9:offset + 9 + meta_length])
+                if meta.name == "rosbag2":
+                    self._learn_rosbag2(meta)
+            pos += 9 + length
+        if statistics is None:
+            return False
+        self._counts = dict(statistics.channel_message_counts)
+        self._data_end = footer.summary_start
+        return True
+
+    def _scan(self) -> None:
+        """Walk the data section of a file without a usable summary, as far as it is intact."""
+        counts: dict[int, int] = {}
+        pos = self._header()
+        try:
+            for records in self._record_blocks(pos, learn=True):
+                at, end = 0, len(records)
+                while at < end:
+                    opcode, length = _RECORD.unpack_from(records, at)
+                    if opcode == Opcode.MESSAGE:
+                        channel = struct.unpack_from("<H", records, at + 9)[0]
+                        counts[channel] = counts.get(channel, 0) + 1
+                    elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA):
+                        self._learn(opcode, records[at + 9:at + 9 + length])
+                    at += 9 + length
+        except _Truncated as cut:
+            self.truncated = True
+            self.dropped_bytes = len(self._data) - cut.pos
+            self.problem = (f"{cut.why} at byte {cut.pos} of {len(self._data)}; "
+                            f"{sum(counts.values())} messages before it are readable")
+            self._data_end = cut.pos
+        else:
+            if not self._complete:
+                self.truncated = True
+                self.problem = (f"summary cut short after the data section ({len(self._data)} bytes); "
+                                f"all {sum(counts.values())} messages are readable")
+        self._counts = counts
+
+    def _record_blocks(self, pos: int | None = None, learn: bool = False) -> Iterator[bytes]:
+        """Successive runs of records: each chunk's decompressed content, and top-level records one at
+        a time. Stops at DataEnd, or (raising _Truncated) at the first incomplete or damaged record."""
+        data = self._data
+        pos = self._header() if pos is None else pos
+        end = self._data_end
+        while pos < end:
+            if pos + 9 > end:
+                raise _Truncated(pos, "record header cut short")
+            opcode, length = _RECORD.unpack_from(data, pos)
+            body_end = pos + 9 + length
+            if body_end > end:
+                raise _Truncated(pos, f"record (opcode 0x{opcode:02x}) cut short")
+            if opcode == Opcode.DATA_END:
+                return
+            if opcode == Opcode.CHUNK:
+                yield self._chunk_records(pos, body_end)
+            elif opcode in (Opcode.MESSAGE, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA):
+                if learn and opcode != Opcode.MESSAGE:
+                    self._learn(opcode, data[pos + 9:body_end])
+                elif opcode == Opcode.MESSAGE:
+                    yield data[pos:body_end]
+            elif opcode == Opcode.FOOTER:
+                return
+            pos = body_end
+        if learn and pos >= len(self._data):
+            raise _Truncated(pos, "file ends without a data-end record")
+
+    def _chunk_records(self, pos: int, body_end: int) -> bytes:
+        data = self._data
+        start, _, size, crc = _CHUNK.unpack_from(data, pos + 9)
+        at = pos + 9 + _CHUNK.size
+        name_length = struct.unpack_from("<I", data, at)[0]
+        compression = data[at + 4:at + 4 + name_length].decode()
+        at += 4 + name_length
+        records_length = struct.unpack_from("<Q", data, at)[0]
+        payload = data[at + 8:at + 8 + records_length]
+        self.compressions.add(compression)
+        try:
+            if compression == "zstd":
+                records = zstandard.ZstdDecompressor().decompress(payload, max_output_size=size)
+            elif compression == "":
+                records = payload
+            else:
+                raise _Truncated(pos, f"chunk compressed with unsupported {compression!r}")
+        except zstandard.ZstdError:
+            raise _Truncated(pos, "damaged chunk (zstd)") from None
+        if len(records) != size or (crc and zlib.crc32(records) != crc):
+            raise _Truncated(pos, "damaged chunk (size or CRC mismatch)")
+        return records

@@ -1,0 +1,134 @@
+"""The recorder's policy, without rclpy: its parameters, which topics it records, the QoS it asks
+for, how it writes the offered QoS into the bag, and how it reads the simulator's final status.
+
+QoS profiles here are plain values with rosbag2's policy names (``keep_last``, ``reliable``...);
+the recorder node turns them into ``rclpy.qos.QoSProfile``. Import :data:`PUBLISHER_QOS` for the
+graph's publishers and :data:`RECORDER_QOS` for a subscriber that must lose nothing.
+"""
+from __future__ import annotations
+
+import fnmatch
+import time
+from dataclasses import dataclass, field, replace
+from typing import Iterable, Mapping, Sequence
+
+from quad_msgs_py.parameters import ParameterError, spec
+
+from quad_sim.bag_writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, yaml_text
+
+INFINITE_NS = 2**63 - 1  # RMW_DURATION_INFINITE, written as {sec: 9223372036, nsec: 854775807}
+STATUS_KEY = "status"  # DiagnosticStatus key/value of the simulator's run status
+PUBLISHED_PREFIX = "published."  # key prefix of per-topic published counts: published./quad/odom
+FINAL_STATUSES = ("done", "diverged", "aborted")
+
+
+@dataclass(frozen=True)
+class QosProfile:
+    """A ROS 2 QoS profile with rmw's policy names; durations in ns (INFINITE_NS = unset)."""
+
+    history: str = "keep_last"  # keep_last | keep_all | system_default | unknown
+    depth: int = 100  # history depth [messages]
+    reliability: str = "reliable"  # reliable | best_effort | system_default | best_available | unknown
+    durability: str = "volatile"  # volatile | transient_local | system_default | best_available | unknown
+    deadline_ns: int = INFINITE_NS
+    lifespan_ns: int = INFINITE_NS
+    liveliness: str = "automatic"  # automatic | manual_by_topic | system_default | best_available | unknown
+    liveliness_lease_duration_ns: int = INFINITE_NS
+    avoid_ros_namespace_conventions: bool = False
+
+    def to_rosbag2(self) -> dict:
+        """rosbag2's YAML structure for one profile (rosbag2_storage qos.cpp, metadata version 9)."""
+        def duration(ns: int) -> dict:
+            return {"sec": ns // 1_000_000_000, "nsec": ns % 1_000_000_000}
+        return {"history": self.history, "depth": self.depth, "reliability": self.reliability,
+                "durability": self.durability, "deadline": duration(self.deadline_ns),
+                "lifespan": duration(self.lifespan_ns), "liveliness": self.liveliness,
+                "liveliness_lease_duration": duration(self.liveliness_lease_duration_ns),
+                "avoid_ros_namespace_conventions": self.avoid_ros_namespace_conventions}
+
+
+# What the graph's publishers offer: reliable, volatile, the last 100 messages kept until delivered
+# (ours: 100 ms of a 1 kHz loop, so a subscriber that stalls briefly still gets every message).
+PUBLISHER_QOS = QosProfile(history="keep_last", depth=100, reliability="reliable", durability="volatile")
+# What the recorder asks for: reliable and keep-all, so nothing that reached it is ever dropped.
+RECORDER_QOS = QosProfile(history="keep_all", depth=0, reliability="reliable", durability="volatile")
+
+
+def qos_yaml(profiles: Sequence[QosProfile]) -> str:
+    """The ``offered_qos_profiles`` string rosbag2 writes into the channel metadata
+    (``serialize_rclcpp_qos_vector``: a YAML sequence, ``[]`` when there are none)."""
+    return yaml_text([p.to_rosbag2() for p in profiles]) if profiles else "[]"
+
+
+def request_for(offers: Sequence[QosProfile]) -> QosProfile:
+    """The subscription QoS for a topic with these publishers, as rosbag2's
+    ``adapt_request_to_offers`` chooses it (reliable only if every publisher is, transient-local only
+    if every publisher is) but always keep-all, so the recorder never drops what it received."""
+    reliable = all(o.reliability == "reliable" for o in offers)
+    transient = bool(offers) and all(o.durability == "transient_local" for o in offers)
+    return replace(RECORDER_QOS, reliability="reliable" if reliable else "best_effort",
+                   durability="transient_local" if transient else "volatile")
+
+
+@dataclass
+class RecorderParams:
+    """Parameters of the ``recorder`` node."""
+
+    bag: str = ""  # bag directory; "" = rosbag2_YYYY_MM_DD-HH_MM_SS in the working directory, as ros2 bag record
+    # Topics to record: fnmatch patterns ('*' also matches '/'); ours: the graph's contract topics.
+    include: tuple[str, ...] = ("/quad/*", "/clock", "/diagnostics")
+    exclude: tuple[str, ...] = field(default_factory=tuple)  # fnmatch patterns never recorded
+    compression: str = spec("none", choices=COMPRESSIONS)  # MCAP chunk compression
+    chunk_size: int = spec(DEFAULT_CHUNK_SIZE, minimum=1024)  # bytes of messages per chunk [B]
+    discovery_period: float = spec(0.1, exclusive_minimum=0.0)  # graph polling period (rosbag2's default) [s]
+    status_name: str = "simulator"  # DiagnosticStatus.name whose final status closes the bag
+    final_statuses: tuple[str, ...] = FINAL_STATUSES  # values of its 'status' key that end the run
+    # After the final status: wait (wall clock) at most this long for the published counts to arrive
+    # (ours: messages of other topics may still be in flight) [s]
+    drain_timeout: float = spec(2.0, minimum=0.0)
+    # After SIGINT/SIGTERM: keep taking queued messages until none came for this long (ours) [s]
+    quiet_period: float = spec(0.1, minimum=0.0)
+
+    def validate(self, node: str) -> None:
+        if not self.include:
+            raise ParameterError(node, "include", list(self.include), "at least one topic pattern")
+        if not self.final_statuses:
+            raise ParameterError(node, "final_statuses", list(self.final_statuses), "at least one status")
+
+    def selects(self, topic: str) -> bool:
+        """Whether ``topic`` is to be recorded."""
+        return (any(fnmatch.fnmatchcase(topic, p) for p in self.include)
+                and not any(fnmatch.fnmatchcase(topic, p) for p in self.exclude))
+
+
+def default_bag_name(now: float | None = None) -> str:
+    """``rosbag2_YYYY_MM_DD-HH_MM_SS`` (local time), the name ``ros2 bag record`` gives a bag."""
+    return time.strftime("rosbag2_%Y_%m_%d-%H_%M_%S", time.localtime(now))
+
+
+@dataclass(frozen=True)
+class FinalStatus:
+    """The simulator's last word: its status and how many messages it says each topic carried."""
+
+    status: str
+    published: dict[str, int]
+
+    def missing(self, received: Mapping[str, int]) -> dict[str, int]:
+        """Topics whose published count exceeds what was received: {topic: messages missing}."""
+        return {t: n - received.get(t, 0) for t, n in self.published.items() if received.get(t, 0) < n}
+
+
+def final_status(statuses: Iterable[tuple[str, Mapping[str, str]]], params: RecorderParams) -> FinalStatus | None:
+    """The final run status among a DiagnosticArray's (name, {key: value}) statuses, or None."""
+    for name, values in statuses:
+        if name != params.status_name or values.get(STATUS_KEY) not in params.final_statuses:
+            continue
+        published = {}
+        for key, value in values.items():
+            if key.startswith(PUBLISHED_PREFIX):
+                try:
+                    published[key[len(PUBLISHED_PREFIX):]] = int(value)
+                except ValueError:
+                    continue
+        return FinalStatus(values[STATUS_KEY], published)
+    return None
