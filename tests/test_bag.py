@@ -29,6 +29,7 @@ from rosbags.rosbag2 import Reader as Rosbag2Reader  # noqa: E402
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from std_msgs.msg import Header  # noqa: E402
 from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint  # noqa: E402
 
 from quad_sim.bag_reader import BagError, BagReader  # noqa: E402
@@ -67,7 +68,7 @@ def _message(topic: str, k: int):
         m.twist.twist.linear.x, m.twist.twist.angular.z = 2 * x, -3 * x
         return m
     if topic == "/quad/motor_cmd":
-        return JointState(header=Odometry().header.__class__(stamp=_stamp(k), frame_id="base_link"),
+        return JointState(header=Header(stamp=_stamp(k), frame_id="base_link"),
                           name=[f"rotor_{i}" for i in range(1, 5)],
                           velocity=[1000.0 + k + i for i in range(4)], effort=[0.1 * i + x for i in range(4)])
     if topic == "/quad/accel_cmd":

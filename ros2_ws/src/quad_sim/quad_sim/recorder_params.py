@@ -83,10 +83,10 @@ class RecorderParams:
     discovery_period: float = spec(0.1, exclusive_minimum=0.0)  # graph polling period (rosbag2's default) [s]
     status_name: str = "simulator"  # DiagnosticStatus.name whose final status closes the bag
     final_statuses: tuple[str, ...] = FINAL_STATUSES  # values of its 'status' key that end the run
-    # After the final status: wait (wall clock) at most this long for the published counts to arrive
-    # (ours: messages of other topics may still be in flight) [s]
+    # After the final status, wait (wall clock) at most this long for the published counts to arrive;
+    # after SIGINT/SIGTERM, take queued messages at most this long (ours: messages in flight) [s]
     drain_timeout: float = spec(2.0, minimum=0.0)
-    # After SIGINT/SIGTERM: keep taking queued messages until none came for this long (ours) [s]
+    # After SIGINT/SIGTERM: stop taking queued messages once none came for this long (ours) [s]
     quiet_period: float = spec(0.1, minimum=0.0)
 
     def validate(self, node: str) -> None:

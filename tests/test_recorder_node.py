@@ -1,0 +1,283 @@
+"""The recorder: its policy (topic selection, QoS, final status) and the node, both inside one process
+on an EventsExecutor and as its own process stopped by the final status, SIGTERM or SIGINT."""
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
+os.environ.setdefault("ROS_DISTRO", "jazzy")
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+
+import pytest  # noqa: E402
+import rclpy  # noqa: E402
+import yaml  # noqa: E402
+from builtin_interfaces.msg import Time  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
+from nav_msgs.msg import Odometry  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.experimental import EventsExecutor  # noqa: E402
+from rclpy.duration import Duration  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rosbags.highlevel import AnyReader  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from quad_msgs_py.parameters import ParameterError  # noqa: E402
+from quad_sim.bag_reader import BagReader  # noqa: E402
+from quad_sim.nodes.recorder_node import create_recorder, from_rclpy, to_rclpy  # noqa: E402
+from quad_sim.recorder_params import (PUBLISHER_QOS, RECORDER_QOS, FinalStatus, QosProfile,  # noqa: E402
+                                      RecorderParams, default_bag_name, final_status, request_for)
+
+TOPICS = {"/quad/odom": Odometry, "/quad/motor_cmd": JointState, "/clock": Clock}
+PUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+
+
+# -- policy (no ROS graph) ----------------------------------------------------------------------
+def test_default_selection_is_the_graph_contract():
+    params = RecorderParams(exclude=("/quad/mrac/*",))
+    chosen = [t for t in ("/quad/odom", "/quad/mrac/delta_hat", "/quad/sim/params", "/clock", "/diagnostics",
+                          "/rosout", "/parameter_events", "/lockstep/status", "/quadx") if params.selects(t)]
+    assert chosen == ["/quad/odom", "/quad/sim/params", "/clock", "/diagnostics"]
+    with pytest.raises(ParameterError, match="'include'"):
+        RecorderParams(include=()).validate("recorder")
+
+
+def test_request_adapts_to_offers_but_always_keeps_all():
+    best_effort = QosProfile(reliability="best_effort")
+    latched = QosProfile(durability="transient_local")
+    assert request_for([PUBLISHER_QOS, PUBLISHER_QOS]) == RECORDER_QOS
+    assert request_for([PUBLISHER_QOS, best_effort]).reliability == "best_effort"
+    assert request_for([latched, latched]).durability == "transient_local"
+    assert request_for([latched, PUBLISHER_QOS]).durability == "volatile"
+    assert {request_for(o).history for o in ([], [best_effort], [latched])} == {"keep_all"}
+    rclpy_qos = to_rclpy(RECORDER_QOS)
+    assert (rclpy_qos.history.name, rclpy_qos.reliability.name, rclpy_qos.durability.name) == (
+        "KEEP_ALL", "RELIABLE", "VOLATILE")
+    offered = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=7, reliability=ReliabilityPolicy.BEST_EFFORT,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL, deadline=Duration(seconds=1.5),
+                         liveliness=LivelinessPolicy.MANUAL_BY_TOPIC)
+    assert from_rclpy(offered) == QosProfile("keep_last", 7, "best_effort", "transient_local",
+                                             deadline_ns=1_500_000_000, lifespan_ns=0,
+                                             liveliness="manual_by_topic", liveliness_lease_duration_ns=0)
+
+
+def test_final_status_is_read_from_the_simulators_status_only():
+    params = RecorderParams()
+    running = ("simulator", {"status": "running", "published./quad/odom": "3"})
+    other = ("position_controller", {"status": "done", "published./quad/accel_cmd": "7"})
+    assert final_status([running, other], params) is None
+    done = final_status([other, ("simulator", {"status": "done", "reason": "t_end",
+                                               "published./quad/odom": "5", "published./clock": "5"})], params)
+    assert done == FinalStatus("done", {"/quad/odom": 5, "/clock": 5})
+    assert done.missing({"/quad/odom": 5, "/clock": 3}) == {"/clock": 2}
+    assert done.missing({"/quad/odom": 6, "/clock": 5}) == {}
+    assert final_status([("simulator", {"status": "aborted"})], params).status == "aborted"
+    assert default_bag_name(0.0).startswith("rosbag2_19") and len(default_bag_name()) == len("rosbag2_2025_01_01-00_00_00")
+
+
+# -- the node -----------------------------------------------------------------------------------
+def _message(topic: str, k: int):
+    if topic == "/quad/odom":
+        m = Odometry()
+        m.header.stamp.sec, m.header.frame_id, m.child_frame_id = k, "world", "base_link"
+        m.pose.pose.position.x = 0.5 * k
+        return m
+    if topic == "/quad/motor_cmd":  # empty velocity/effort: the wire format rosbags must accept
+        m = JointState(name=["rotor_1"], position=[float(k)])
+        m.header.stamp.sec = k
+        return m
+    return Clock(clock=Time(sec=k))
+
+
+def _sequence(topic: str, msg) -> int:
+    return msg.clock.sec if topic == "/clock" else msg.header.stamp.sec
+
+
+def _status(published: dict[str, int], status: str = "done") -> DiagnosticArray:
+    values = [KeyValue(key="status", value=status)] + [
+        KeyValue(key=f"published.{t}", value=str(n)) for t, n in published.items()]
+    return DiagnosticArray(status=[DiagnosticStatus(name="simulator", values=values)])
+
+
+class Graph:
+    """A test publisher node (as the simulator: TOPICS and /diagnostics) in its own context/domain."""
+
+    def __init__(self, domain: int, extra_nodes=()) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("simulator", context=self.context)
+        self.pubs = {t: self.node.create_publisher(c, t, PUB_QOS) for t, c in TOPICS.items()}
+        self.diagnostics = self.node.create_publisher(DiagnosticArray, "/diagnostics", PUB_QOS)
+        self.executor = EventsExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.published = {t: 0 for t in TOPICS}
+
+    def spin_until(self, condition, timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                return False
+            self.executor.spin_once(timeout_sec=0.01)
+        return True
+
+    def wait_for_recorder(self) -> None:
+        """Every topic matched: one recorder subscription each, two on /diagnostics (status + raw)."""
+        ok = self.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in self.pubs.values())
+                             and self.diagnostics.get_subscription_count() >= 2, 20.0)
+        assert ok, "the recorder never subscribed to every topic"
+
+    def publish_tick(self) -> None:
+        for topic, pub in self.pubs.items():
+            pub.publish(_message(topic, self.published[topic]))
+            self.published[topic] += 1
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def _domain() -> int:
+    return random.randint(100, 200)
+
+
+def _check_bag(path: Path, per_topic: dict[str, int], diagnostics: int = 1) -> None:
+    """Exactly the published messages, in order and intact, by our reader and by rosbags."""
+    expected = dict(per_topic, **{"/diagnostics": diagnostics})
+    reader = BagReader(path, strict=True)
+    assert reader.counts() == expected
+    info = yaml.safe_load((path / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert {t["topic_metadata"]["name"]: t["message_count"] for t in info["topics_with_message_count"]} == expected
+    qos = yaml.safe_load(reader.topics["/quad/odom"].offered_qos_profiles)
+    assert [(q["reliability"], q["durability"]) for q in qos] == [("reliable", "volatile")]
+    seen: dict[str, list[int]] = {t: [] for t in TOPICS}
+    with AnyReader([path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as any_reader:
+        for connection, _, raw in any_reader.messages():
+            msg = any_reader.deserialize(raw, connection.msgtype)
+            if connection.topic in TOPICS:
+                seen[connection.topic].append(_sequence(connection.topic, msg))
+                if connection.topic == "/quad/odom":
+                    assert msg.pose.pose.position.x == 0.5 * seen["/quad/odom"][-1]
+    assert seen == {t: list(range(n)) for t, n in per_topic.items()}
+
+
+def test_recorder_in_one_process_closes_on_done_once_every_count_arrived(tmp_path):
+    graph = Graph(_domain())
+    try:
+        recorder = create_recorder(RecorderParams(bag=str(tmp_path / "bag"), discovery_period=0.02,
+                                                  drain_timeout=5.0), context=graph.context)
+        graph.executor.add_node(recorder)
+        graph.wait_for_recorder()
+        for _ in range(200):
+            graph.publish_tick()
+            graph.executor.spin_once(timeout_sec=0.001)
+        # The final status announces 5 more messages per topic than published so far: they are in
+        # flight; the recorder must wait for them, then close by itself.
+        graph.diagnostics.publish(_status({t: n + 5 for t, n in graph.published.items()}))
+        graph.spin_until(lambda: False, 0.1)
+        assert not recorder.closed
+        for _ in range(5):
+            graph.publish_tick()
+        assert graph.spin_until(lambda: recorder.closed, 5.0)
+        graph.publish_tick()  # after the close: ignored, not an error
+        graph.spin_until(lambda: False, 0.05)
+        recorder.destroy_node()
+    finally:
+        graph.close()
+    _check_bag(tmp_path / "bag", {t: 205 for t in TOPICS})
+
+
+def test_recorder_closes_after_drain_timeout_when_counts_never_arrive(tmp_path):
+    graph = Graph(_domain())
+    try:
+        recorder = create_recorder(RecorderParams(bag=str(tmp_path / "bag"), discovery_period=0.02,
+                                                  drain_timeout=0.3, compression="zstd"),
+                                   context=graph.context)
+        graph.executor.add_node(recorder)
+        graph.wait_for_recorder()
+        for _ in range(50):
+            graph.publish_tick()
+            graph.executor.spin_once(timeout_sec=0.001)
+        graph.diagnostics.publish(_status({"/quad/odom": 60}, status="aborted"))
+        start = time.monotonic()
+        assert graph.spin_until(lambda: recorder.closed, 5.0)
+        assert time.monotonic() - start >= 0.3
+        recorder.destroy_node()
+    finally:
+        graph.close()
+    _check_bag(tmp_path / "bag", {t: 50 for t in TOPICS})
+    assert BagReader(tmp_path / "bag").compressions == {"zstd"}
+
+
+def _start_recorder(bag: Path, domain: int, *ros_args: str) -> subprocess.Popen:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    return subprocess.Popen([sys.executable, "-m", "quad_sim.nodes.recorder_node", "--ros-args",
+                             "-p", f"bag:={bag}", "-p", "discovery_period:=0.02", *ros_args],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def test_recorder_process_records_exactly_what_was_published_and_exits_on_done(tmp_path):
+    domain = _domain()
+    recorder = _start_recorder(tmp_path / "bag", domain)
+    graph = Graph(domain)
+    try:
+        graph.wait_for_recorder()
+        for _ in range(300):
+            graph.publish_tick()
+            graph.executor.spin_once(timeout_sec=0.001)
+        graph.diagnostics.publish(_status(dict(graph.published)))
+        graph.spin_until(lambda: recorder.poll() is not None, 10.0)
+    finally:
+        graph.close()
+        if recorder.poll() is None:
+            recorder.kill()
+    out = recorder.communicate()[0]
+    assert recorder.returncode == 0, out
+    assert "closed (simulator status 'done')" in out
+    _check_bag(tmp_path / "bag", {t: 300 for t in TOPICS})
+
+
+@pytest.mark.parametrize("signum", [signal.SIGTERM, signal.SIGINT])
+def test_recorder_process_stopped_by_a_signal_keeps_everything_it_received(tmp_path, signum):
+    domain = _domain()
+    recorder = _start_recorder(tmp_path / "bag", domain)
+    graph = Graph(domain)
+    try:
+        graph.wait_for_recorder()
+        for _ in range(100):
+            graph.publish_tick()
+            graph.executor.spin_once(timeout_sec=0.001)
+        before = dict(graph.published)
+        graph.spin_until(lambda: False, 0.5)  # delivered well before the signal
+        recorder.send_signal(signum)
+        stop_publishing = time.monotonic() + 0.3
+        while time.monotonic() < stop_publishing:
+            graph.publish_tick()  # still publishing while the recorder stops
+            graph.executor.spin_once(timeout_sec=0.002)
+        graph.spin_until(lambda: recorder.poll() is not None, 10.0)
+    finally:
+        graph.close()
+        if recorder.poll() is None:
+            recorder.kill()
+    out = recorder.communicate()[0]
+    assert recorder.returncode == 0, out
+    assert f"signal {signal.Signals(signum).name}" in out
+    counts = BagReader(tmp_path / "bag", strict=True).counts()
+    assert all(counts[t] >= before[t] for t in TOPICS), (counts, before)
+    # No message after the signal is missing in the middle: every topic is a gap-free prefix.
+    _check_bag(tmp_path / "bag", {t: counts[t] for t in TOPICS}, diagnostics=0)
+
+
+def test_recorder_process_refuses_a_bad_parameter(tmp_path):
+    recorder = _start_recorder(tmp_path / "bag", _domain(), "-p", "compression:=lz4")
+    out = recorder.communicate(timeout=30)[0]
+    assert recorder.returncode == 2
+    assert "recorder: parameter 'compression' = 'lz4' is invalid; allowed: none | zstd" in out
+    assert "Traceback" not in out
