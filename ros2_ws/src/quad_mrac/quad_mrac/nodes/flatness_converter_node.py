@@ -1,0 +1,58 @@
+"""The ``flatness_converter`` node: (/quad/accel_cmd, /quad/odom, /quad/reference) of a position
+tick -> /quad/attitude_cmd stamped t_k: (roll_d, pitch_d, yaw_d, T) = convert(u_k, yaw_k, yaw_d,k)
+of quad_mrac.flatness (eq (7)).
+
+    python -m quad_mrac.nodes.flatness_converter_node --ros-args --params-file config/paper.yaml -p use_sim_time:=true
+"""
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import numpy as np
+
+from quad_msgs_py import codecs
+from quad_msgs_py.nodes.graph_node import GraphNode
+from quad_msgs_py.nodes.lockstep import TickSchedule, on_position_ticks
+from quad_msgs_py.nodes.parameters import shared_parameters
+from quad_msgs_py.nodes.runner import node_main
+from quad_msgs_py.topics import ACCEL_CMD, ATTITUDE_CMD, FLATNESS_CONVERTER, ODOM, REFERENCE
+from quad_mrac.attitude_controller_template import AttitudeControllerParams
+from quad_mrac.flatness import FlatnessConverter, FlatnessParams
+from quad_sim import state as S
+
+AttitudeRate = shared_parameters("AttitudeRate", AttitudeControllerParams, "attitude_rate")
+_INPUTS = (ACCEL_CMD.name, ODOM.name, REFERENCE.name)
+
+
+class FlatnessConverterNode(GraphNode):
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__(FLATNESS_CONVERTER, (FlatnessParams, AttitudeRate), **node_kwargs)
+        params, rate = self.params
+        self.schedule = TickSchedule(rate.attitude_rate, params.position_rate, FLATNESS_CONVERTER)
+        self.converter = FlatnessConverter(params)
+        self._u, self._state = np.zeros(3), np.zeros(S.SIZE)
+        self._ref, self._euler = np.zeros(S.REF_SIZE), np.zeros(3)
+        FlatnessConverter(params).convert(self._u, 0.0, 0.0)  # warm-up
+        self._encoder = codecs.attitude_cmd_encoder()
+        self._command = self._encoder.values["position"]
+        self._pub = self.publisher(ATTITUDE_CMD)
+        self.subscribe_ticks(self.schedule, (ACCEL_CMD, ODOM, REFERENCE), on_position_ticks(self.schedule, _INPUTS),
+                             self._tick)
+
+    def _tick(self, stamp: int, inputs: list[bytes]) -> None:
+        accel, odom, ref = inputs
+        codecs.decode_accel(accel, self._u)
+        codecs.decode_odometry(odom, self._state)
+        codecs.decode_reference(ref, self._ref, self._euler)
+        self._command[:] = self.converter.convert(self._u, self._state[S.YAW], self._ref[S.REF_YAW])
+        data = self._encoder.encode(stamp)
+        self.tick_done()
+        self._pub.publish(data)
+
+
+main = node_main(FlatnessConverterNode, FLATNESS_CONVERTER)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,65 @@
+"""The ``position_controller`` node: (/quad/odom, /quad/reference) of a position tick ->
+/quad/accel_cmd, then /quad/mrac/delta_hat and /quad/mrac/telemetry, all stamped t_k.
+
+The law is quad_mrac.position_controllers (``mode``: baseline | case1 | case2 | pid | pid_nn):
+u_k = update(odom_k, r_k), on ticks k % (attitude_rate / position_rate) == 0, when both inputs of
+that stamp are here.
+
+    python -m quad_mrac.nodes.position_controller_node --ros-args --params-file config/paper.yaml -p use_sim_time:=true
+"""
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import numpy as np
+
+from quad_msgs_py import codecs
+from quad_msgs_py.nodes.graph_node import GraphNode
+from quad_msgs_py.nodes.lockstep import TickSchedule, on_position_ticks
+from quad_msgs_py.nodes.parameters import shared_parameters
+from quad_msgs_py.nodes.runner import node_main
+from quad_msgs_py.topics import ACCEL_CMD, DELTA_HAT, MRAC_TELEMETRY, ODOM, POSITION_CONTROLLER, REFERENCE
+from quad_mrac.attitude_controller_template import AttitudeControllerParams
+from quad_mrac.position_controller_template import PositionControllerParams
+from quad_mrac.position_controllers import make_position_controller
+from quad_sim import state as S
+
+AttitudeRate = shared_parameters("AttitudeRate", AttitudeControllerParams, "attitude_rate")
+_INPUTS = (ODOM.name, REFERENCE.name)
+
+
+class PositionControllerNode(GraphNode):
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__(POSITION_CONTROLLER, (PositionControllerParams, AttitudeRate), **node_kwargs)
+        params, rate = self.params
+        self.schedule = TickSchedule(rate.attitude_rate, params.position_rate, POSITION_CONTROLLER)
+        self.controller = make_position_controller(params)
+        self.telemetry = self.controller.telemetry()
+        self._state, self._ref, self._euler = np.zeros(S.SIZE), np.zeros(S.REF_SIZE), np.zeros(3)
+        make_position_controller(params).update(self._state.copy(), self._ref.copy())  # warm-up
+        self._accel_enc = codecs.Vector3Encoder(ACCEL_CMD.name, accel=True)
+        self._delta_enc = codecs.Vector3Encoder(DELTA_HAT.name, accel=False)
+        self._telemetry_enc = codecs.position_telemetry_encoder(self.telemetry.theta.size)
+        self._accel, self._delta = self.publisher(ACCEL_CMD), self.publisher(DELTA_HAT)
+        self._telemetry = self.publisher(MRAC_TELEMETRY)
+        self.subscribe_ticks(self.schedule, (ODOM, REFERENCE), on_position_ticks(self.schedule, _INPUTS), self._tick)
+
+    def _tick(self, stamp: int, inputs: list[bytes]) -> None:
+        odom, ref = inputs
+        codecs.decode_odometry(odom, self._state)
+        codecs.decode_reference(ref, self._ref, self._euler)
+        accel = self._accel_enc.encode(stamp, self.controller.update(self._state, self._ref))
+        self.tick_done()
+        self._accel.publish(accel)
+        tel = self.telemetry
+        self._delta.publish(self._delta_enc.encode(stamp, tel.delta_hat))
+        codecs.encode_position_telemetry(self._telemetry_enc, tel.x_ref, tel.e_ref, tel.norms, tel.theta)
+        self._telemetry.publish(self._telemetry_enc.encode(stamp))
+
+
+main = node_main(PositionControllerNode, POSITION_CONTROLLER)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

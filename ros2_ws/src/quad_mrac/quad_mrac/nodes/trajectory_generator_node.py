@@ -1,0 +1,61 @@
+"""The ``trajectory_generator`` node: /clock -> /quad/reference, one position tick ahead.
+
+On /clock = t_k it publishes the reference of every position tick up to k + 1 not yet sent
+(quad_mrac.trajectories: r = trajectory.sample(t_j), stamped t_j), so the reference of a tick is
+waiting at the position controller and the converter before its odometry arrives: the trajectory
+is off the lockstep's critical path. (Tick 0's reference goes out on /clock = t_0 itself.)
+
+    python -m quad_mrac.nodes.trajectory_generator_node --ros-args --params-file config/paper.yaml -p use_sim_time:=true
+"""
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import numpy as np
+
+from quad_msgs_py import codecs
+from quad_msgs_py.nodes.graph_node import GraphNode
+from quad_msgs_py.nodes.lockstep import TickSchedule
+from quad_msgs_py.nodes.parameters import shared_parameters
+from quad_msgs_py.nodes.runner import node_main
+from quad_msgs_py.topics import CLOCK, REFERENCE, TRAJECTORY_GENERATOR
+from quad_mrac.attitude_controller_template import AttitudeControllerParams
+from quad_mrac.trajectories import make_trajectory
+from quad_mrac.trajectory_template import TrajectoryParams
+from quad_sim import state as S
+
+AttitudeRate = shared_parameters("AttitudeRate", AttitudeControllerParams, "attitude_rate")
+
+
+class TrajectoryGeneratorNode(GraphNode):
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__(TRAJECTORY_GENERATOR, (TrajectoryParams, AttitudeRate), **node_kwargs)
+        params, rate = self.params
+        self.schedule = TickSchedule(rate.attitude_rate, params.position_rate, TRAJECTORY_GENERATOR)
+        self.trajectory = make_trajectory(params)
+        self._ref = np.zeros(S.REF_SIZE)
+        self._encoder = codecs.ReferenceEncoder()
+        self._next = 0  # next position tick to publish
+        make_trajectory(params).sample(0.0, np.zeros(S.REF_SIZE))  # warm-up
+        self._pub = self.publisher(REFERENCE)
+        self.subscribe(CLOCK, self._on_clock)
+
+    def _on_clock(self, data: bytes) -> None:
+        schedule = self.schedule
+        k = schedule.tick(codecs.stamp_of(data))
+        while self._next <= k + 1:
+            self.tick_started()
+            j = self._next
+            self.trajectory.sample(schedule.time(j), self._ref)
+            data = self._encoder.encode(schedule.stamp(j), self._ref)
+            self.tick_done()
+            self._pub.publish(data)
+            self._next = j + schedule.decimation
+
+
+main = node_main(TrajectoryGeneratorNode, TRAJECTORY_GENERATOR)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

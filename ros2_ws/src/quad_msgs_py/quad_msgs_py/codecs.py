@@ -1,0 +1,533 @@
+"""numpy vectors <-> the CDR bytes of the graph's standard ROS messages (no rclpy).
+
+One layout per message of docs/architecture.md ("Messages"). Nodes publish and subscribe the
+serialized form (rclpy ``raw=True`` subscriptions, ``publish(bytes)``): building or reading a rclpy
+message object costs about 100 us for an Odometry here, the bytes below about 2 us. Every per-tick
+message has a fixed layout (its strings and sequence lengths never change), so encoding is writing
+doubles at fixed offsets of a preallocated buffer and decoding is reading them back
+(:class:`Layout`). The bytes are plain XCDR1 little-endian, exactly what rclpy's ``serialize_message``
+produces and what the recorder stores, so bag readers decode them with the same functions.
+
+Attitudes travel as quaternions through quad_msgs_py.frames: a decoded state equals
+``frames.through_quaternion`` of the sent one, bit for bit (float64 survives CDR), which is what the
+offline runner applies.
+
+Stamps: every message of tick k carries header.stamp = t_k, as integer nanoseconds
+(:func:`stamp_ns`); nodes pass the stamp of their inputs on to their outputs and match inputs by it
+(:func:`stamp_of`), never by float comparison.
+"""
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from quad_msgs_py.frames import BODY_FRAME, WORLD_FRAME, euler_from_quaternion, quaternion_from_euler
+from quad_msgs_py.jit import kernel
+from quad_msgs_py.topics import (ACCEL_CMD, ATTITUDE_CMD, ATTITUDE_TELEMETRY, CLOCK, DELTA_HAT, MOTOR_CMD,
+                                 MRAC_TELEMETRY, ODOM, REFERENCE, SIM_PARAMS, message_class)
+
+NS_PER_S = 1_000_000_000
+_ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR little endian, no options
+_STAMP = struct.Struct("<iI")  # builtin_interfaces/Time at the start of every payload
+_U32 = struct.Struct("<I")
+
+ATTITUDE_CMD_NAMES = ("roll", "pitch", "yaw", "thrust")
+ROTOR_NAMES = ("rotor_1", "rotor_2", "rotor_3", "rotor_4")
+SIM_PARAMS_NAMES = ("mass", "inertia.x", "inertia.y", "inertia.z")
+_XREF_AXES = ("X", "dX", "Y", "dY", "Z", "dZ")
+_ATT_AXES = ("roll", "droll", "pitch", "dpitch", "yaw", "dyaw")
+_RPY = ("roll", "pitch", "yaw")
+ATTITUDE_TELEMETRY_NAMES = tuple([f"torque.{a}" for a in _RPY] + [f"x_ref.{a}" for a in _ATT_AXES]
+                                 + [f"delta_hat.{a}" for a in _RPY])
+
+
+def position_telemetry_names(theta_size: int) -> tuple[str, ...]:
+    """Names of /quad/mrac/telemetry: x_ref.*, e_ref.*, w_norm, v_norm, then theta.<i>.<j> of the
+    row-major 9x3 Case II gains when ``theta_size`` > 0."""
+    names = [f"x_ref.{a}" for a in _XREF_AXES] + [f"e_ref.{a}" for a in _XREF_AXES] + ["w_norm", "v_norm"]
+    return tuple(names + [f"theta.{i // 3}.{i % 3}" for i in range(theta_size)])
+
+
+# ---------------------------------------------------------------- stamps
+def stamp_ns(t: float) -> int:
+    """Sim time t [s] -> integer nanoseconds of its stamp (nearest)."""
+    return round(t * NS_PER_S)
+
+
+def stamp_of(data: bytes) -> int:
+    """Integer nanoseconds of the header stamp (or Clock.clock) of a serialized message."""
+    sec, nanosec = _STAMP.unpack_from(data, 4)
+    return sec * NS_PER_S + nanosec
+
+
+# ---------------------------------------------------------------- layouts
+class Layout:
+    """The CDR bytes of one message type whose strings and sequence lengths are fixed.
+
+    Built field by field in declaration order; records where each block of doubles starts.
+    ``check`` verifies that received bytes have this layout (same strings, same counts)."""
+
+    def __init__(self, topic: str, type_name: str) -> None:
+        self.topic, self.type_name = topic, type_name
+        self._b = bytearray(_ENCAPSULATION)
+        self.blocks: dict[str, tuple[int, int]] = {}  # name -> (byte offset in the message, count)
+        self._fixed: list[tuple[int, int]] = []  # byte ranges of counts and strings (not padding)
+
+    def _put(self, raw: bytes) -> None:
+        start = len(self._b)
+        self._b += raw
+        if self._fixed and self._fixed[-1][1] == start:
+            start = self._fixed.pop()[0]
+        self._fixed.append((start, len(self._b)))
+
+    # building, in the field order of the .msg definition
+    def _align(self, n: int) -> None:
+        self._b += bytes(-(len(self._b) - len(_ENCAPSULATION)) % n)
+
+    def time(self) -> Layout:
+        self._align(4)
+        self._b += bytes(8)
+        return self
+
+    def u32(self, value: int) -> Layout:
+        self._align(4)
+        self._put(_U32.pack(value))
+        return self
+
+    def string(self, text: str) -> Layout:
+        raw = text.encode() + b"\0"
+        self.u32(len(raw))
+        self._put(raw)
+        return self
+
+    def strings(self, texts: Sequence[str]) -> Layout:
+        self.u32(len(texts))
+        for text in texts:
+            self.string(text)
+        return self
+
+    def doubles(self, name: str, count: int) -> Layout:
+        self._align(8)
+        self.blocks[name] = (len(self._b), count)
+        self._b += bytes(8 * count)
+        return self
+
+    def double_seq(self, name: str, count: int) -> Layout:
+        self.u32(count)
+        return self.doubles(name, count) if count else self
+
+    # using
+    @property
+    def template(self) -> bytes:
+        return bytes(self._b)
+
+    def checker(self):
+        template, ranges, size = self.template, list(self._fixed), len(self._b)
+        expected = [template[a:b] for a, b in ranges]
+        topic, type_name = self.topic, self.type_name
+
+        checks = tuple((a, b, e) for (a, b), e in zip(ranges, expected))
+
+        def check(data: bytes) -> None:
+            ok = len(data) >= size
+            for a, b, e in checks:
+                ok = ok and data[a:b] == e
+            if not ok:
+                raise ValueError(f"{topic}: bytes are not the {type_name} layout of quad_msgs_py.codecs "
+                                 f"(frame ids, names or sizes differ)")
+        return check
+
+
+def _stamped(topic: str, type_name: str, frame_id: str) -> Layout:
+    return Layout(topic, type_name).time().string(frame_id)
+
+
+def odometry_layout() -> Layout:
+    """nav_msgs/Odometry: pose = position + orientation (7), twist = linear + angular (6)."""
+    return (_stamped(ODOM.name, ODOM.type, WORLD_FRAME).string(BODY_FRAME)
+            .doubles("pose", 7).doubles("pose_covariance", 36)
+            .doubles("twist", 6).doubles("twist_covariance", 36))
+
+
+def reference_layout() -> Layout:
+    """trajectory_msgs/MultiDOFJointTrajectory, one point for `base_link`: transform = translation +
+    rotation (7), velocity and acceleration = linear + angular (6 each), time_from_start = 0."""
+    return (_stamped(REFERENCE.name, REFERENCE.type, WORLD_FRAME).strings([BODY_FRAME])
+            .u32(1).u32(1).doubles("transform", 7).u32(1).doubles("velocity", 6)
+            .u32(1).doubles("acceleration", 6).time())
+
+
+def accel_layout(topic: str = ACCEL_CMD.name) -> Layout:
+    """geometry_msgs/AccelStamped in `world`: accel = linear + angular (6)."""
+    return _stamped(topic, ACCEL_CMD.type, WORLD_FRAME).doubles("accel", 6)
+
+
+def vector3_layout(topic: str = DELTA_HAT.name) -> Layout:
+    """geometry_msgs/Vector3Stamped in `world` (3)."""
+    return _stamped(topic, DELTA_HAT.type, WORLD_FRAME).doubles("vector", 3)
+
+
+def joint_state_layout(topic: str, names: Sequence[str], fields: Iterable[str]) -> Layout:
+    """sensor_msgs/JointState with fixed names; ``fields`` (of position, velocity, effort) carry one
+    value per name, the others are empty."""
+    fields = set(fields)
+    layout = _stamped(topic, ATTITUDE_CMD.type, "").strings(list(names))
+    for field in ("position", "velocity", "effort"):
+        layout.double_seq(field, len(names) if field in fields else 0)
+    return layout
+
+
+def clock_layout() -> Layout:
+    return Layout(CLOCK.name, CLOCK.type).time()
+
+
+# ---------------------------------------------------------------- outgoing messages
+class Outgoing:
+    """One reusable serialized message of a fixed layout.
+
+    ``values[block]`` are float64 views into the message bytes (8-byte aligned in memory, so numba
+    kernels and numpy write into them directly); :meth:`data` returns the bytes to publish."""
+
+    def __init__(self, layout: Layout) -> None:
+        template = layout.template
+        self.layout = layout
+        self._mem = np.zeros(len(template) + 4, dtype=np.uint8)  # message at +4: doubles 8-aligned
+        self._mem[4:] = np.frombuffer(template, dtype=np.uint8)
+        self.values = {name: self._mem[4 + off:4 + off + 8 * n].view(np.float64)
+                       for name, (off, n) in layout.blocks.items()}
+        self._stamp = self._mem[8:16].view(np.uint32)
+
+    def set_stamp(self, ns: int) -> None:
+        sec, nanosec = divmod(ns, NS_PER_S)
+        self._stamp[0] = sec
+        self._stamp[1] = nanosec
+
+    def data(self) -> bytes:
+        return self._mem[4:].tobytes()
+
+
+@kernel
+def _fill_odometry(state: np.ndarray, pose: np.ndarray, twist: np.ndarray) -> None:
+    pose[0] = state[0]
+    pose[1] = state[1]
+    pose[2] = state[2]
+    quaternion_from_euler(state[3], state[4], state[5], pose[3:7])
+    for i in range(6):
+        twist[i] = state[6 + i]
+
+
+@kernel
+def _fill_reference(ref: np.ndarray, transform: np.ndarray, velocity: np.ndarray,
+                    acceleration: np.ndarray) -> None:
+    transform[0] = ref[0]
+    transform[1] = ref[1]
+    transform[2] = ref[2]
+    quaternion_from_euler(0.0, 0.0, ref[3], transform[3:7])
+    for i in range(3):
+        velocity[i] = ref[4 + i]
+        acceleration[i] = ref[7 + i]
+
+
+class OdometryEncoder(Outgoing):
+    """/quad/odom from the state (12, quad_sim.state): position, quaternion(roll, pitch, yaw), body twist."""
+
+    def __init__(self) -> None:
+        super().__init__(odometry_layout())
+        self._pose, self._twist = self.values["pose"], self.values["twist"]
+
+    def encode(self, stamp: int, state: np.ndarray) -> bytes:
+        self.set_stamp(stamp)
+        _fill_odometry(state, self._pose, self._twist)
+        return self.data()
+
+
+class ReferenceEncoder(Outgoing):
+    """/quad/reference from the reference (10, quad_sim.state REF_*); yaw_d as quaternion(0, 0, yaw_d)."""
+
+    def __init__(self) -> None:
+        super().__init__(reference_layout())
+        v = self.values
+        self._transform, self._velocity, self._acceleration = v["transform"], v["velocity"], v["acceleration"]
+
+    def encode(self, stamp: int, ref: np.ndarray) -> bytes:
+        self.set_stamp(stamp)
+        _fill_reference(ref, self._transform, self._velocity, self._acceleration)
+        return self.data()
+
+
+class Vector3Encoder(Outgoing):
+    """A 3-vector in `world`: AccelStamped.accel.linear (``accel=True``) or Vector3Stamped.vector."""
+
+    def __init__(self, topic: str, accel: bool) -> None:
+        super().__init__(accel_layout(topic) if accel else vector3_layout(topic))
+        self._v = self.values["accel"][0:3] if accel else self.values["vector"]
+
+    def encode(self, stamp: int, vector: np.ndarray) -> bytes:
+        self.set_stamp(stamp)
+        self._v[:] = vector
+        return self.data()
+
+
+class JointStateEncoder(Outgoing):
+    """A JointState with fixed names; fill ``values[field]`` (position / velocity / effort), then encode."""
+
+    def __init__(self, topic: str, names: Sequence[str], fields: Iterable[str] = ("position",)) -> None:
+        super().__init__(joint_state_layout(topic, names, fields))
+
+    def encode(self, stamp: int) -> bytes:
+        self.set_stamp(stamp)
+        return self.data()
+
+
+class ClockEncoder(Outgoing):
+    def __init__(self) -> None:
+        super().__init__(clock_layout())
+
+    def encode(self, stamp: int) -> bytes:
+        self.set_stamp(stamp)
+        return self.data()
+
+
+def attitude_cmd_encoder() -> JointStateEncoder:
+    """/quad/attitude_cmd: position = (roll_d, pitch_d, yaw_d [rad], T [N])."""
+    return JointStateEncoder(ATTITUDE_CMD.name, ATTITUDE_CMD_NAMES, ("position",))
+
+
+def motor_cmd_encoder() -> JointStateEncoder:
+    """/quad/motor_cmd: velocity = rotor speeds [rad/s], effort = rotor thrusts [N]."""
+    return JointStateEncoder(MOTOR_CMD.name, ROTOR_NAMES, ("velocity", "effort"))
+
+
+def sim_params_encoder() -> JointStateEncoder:
+    """/quad/sim/params: position = (mass [kg], J_x, J_y, J_z [kg m^2]), the true values."""
+    return JointStateEncoder(SIM_PARAMS.name, SIM_PARAMS_NAMES, ("position",))
+
+
+def position_telemetry_encoder(theta_size: int) -> JointStateEncoder:
+    """/quad/mrac/telemetry, names of :func:`position_telemetry_names`."""
+    return JointStateEncoder(MRAC_TELEMETRY.name, position_telemetry_names(theta_size), ("position",))
+
+
+def attitude_telemetry_encoder() -> JointStateEncoder:
+    """/quad/attitude/telemetry: torque.* [N m], x_ref.* [rad, rad/s], delta_hat.* [rad/s^2]."""
+    return JointStateEncoder(ATTITUDE_TELEMETRY.name, ATTITUDE_TELEMETRY_NAMES, ("position",))
+
+
+def encode_sim_params(encoder: JointStateEncoder, mass: float, inertia: np.ndarray) -> None:
+    """Fill a :func:`sim_params_encoder` (then ``encode(stamp)``)."""
+    v = encoder.values["position"]
+    v[0] = mass
+    v[1:4] = inertia
+
+
+def encode_position_telemetry(encoder: JointStateEncoder, x_ref: np.ndarray, e_ref: np.ndarray,
+                              norms: np.ndarray, theta: np.ndarray) -> None:
+    """Fill a :func:`position_telemetry_encoder`: x_ref (6), e_ref (6), (||W||, ||V||), theta."""
+    v = encoder.values["position"]
+    v[0:6] = x_ref
+    v[6:12] = e_ref
+    v[12:14] = norms
+    v[14:] = theta
+
+
+def encode_attitude_telemetry(encoder: JointStateEncoder, torque: np.ndarray, x_ref: np.ndarray,
+                              delta_hat: np.ndarray) -> None:
+    """Fill an :func:`attitude_telemetry_encoder`: torque (3), x_ref (6), delta_hat (3)."""
+    v = encoder.values["position"]
+    v[0:3] = torque
+    v[3:9] = x_ref
+    v[9:12] = delta_hat
+
+
+# ---------------------------------------------------------------- decoding
+class Decoder:
+    """Reads the double blocks of one fixed layout from serialized bytes (checked once per message)."""
+
+    def __init__(self, layout: Layout) -> None:
+        self.layout = layout
+        self._check = layout.checker()
+        self._blocks = {name: (struct.Struct(f"<{n}d"), off) for name, (off, n) in layout.blocks.items()}
+
+    def block(self, data: bytes, name: str) -> tuple[float, ...]:
+        fmt, off = self._blocks[name]
+        return fmt.unpack_from(data, off)
+
+    def check(self, data: bytes) -> None:
+        self._check(data)
+
+
+_ODOM = Decoder(odometry_layout())
+_REFERENCE = Decoder(reference_layout())
+_ACCEL = Decoder(accel_layout())
+_VECTOR3 = Decoder(vector3_layout())
+_ATTITUDE_CMD = Decoder(joint_state_layout(ATTITUDE_CMD.name, ATTITUDE_CMD_NAMES, ("position",)))
+_MOTOR_CMD = Decoder(joint_state_layout(MOTOR_CMD.name, ROTOR_NAMES, ("velocity", "effort")))
+_SIM_PARAMS = Decoder(joint_state_layout(SIM_PARAMS.name, SIM_PARAMS_NAMES, ("position",)))
+
+
+def decode_odometry(data: bytes, state: np.ndarray) -> None:
+    """/quad/odom bytes -> state (12,); Euler angles from the quaternion (frames.euler_from_quaternion)."""
+    _ODOM.check(data)
+    x, y, z, qx, qy, qz, qw = _ODOM.block(data, "pose")
+    state[0] = x
+    state[1] = y
+    state[2] = z
+    euler_from_quaternion(qx, qy, qz, qw, state[3:6])
+    state[6], state[7], state[8], state[9], state[10], state[11] = _ODOM.block(data, "twist")
+
+
+def decode_reference(data: bytes, ref: np.ndarray, euler: np.ndarray) -> None:
+    """/quad/reference bytes -> reference (10,); yaw_d from the quaternion. euler: (3,) scratch."""
+    _REFERENCE.check(data)
+    x, y, z, qx, qy, qz, qw = _REFERENCE.block(data, "transform")
+    ref[0] = x
+    ref[1] = y
+    ref[2] = z
+    euler_from_quaternion(qx, qy, qz, qw, euler)
+    ref[3] = euler[2]
+    ref[4:7] = _REFERENCE.block(data, "velocity")[0:3]
+    ref[7:10] = _REFERENCE.block(data, "acceleration")[0:3]
+
+
+def decode_accel(data: bytes, linear: np.ndarray) -> None:
+    """AccelStamped bytes (/quad/accel_cmd, /quad/accel_true) -> accel.linear (3,)."""
+    _ACCEL.check(data)
+    linear[:] = _ACCEL.block(data, "accel")[0:3]
+
+
+def decode_vector3(data: bytes, vector: np.ndarray) -> None:
+    """Vector3Stamped bytes (/quad/mrac/delta_hat) -> vector (3,)."""
+    _VECTOR3.check(data)
+    vector[:] = _VECTOR3.block(data, "vector")
+
+
+def decode_attitude_cmd(data: bytes, command: np.ndarray) -> None:
+    """/quad/attitude_cmd bytes -> (roll_d, pitch_d, yaw_d, T)."""
+    _ATTITUDE_CMD.check(data)
+    command[:] = _ATTITUDE_CMD.block(data, "position")
+
+
+def decode_motor_cmd(data: bytes, speeds: np.ndarray, thrusts: np.ndarray | None = None) -> None:
+    """/quad/motor_cmd bytes -> rotor speeds [rad/s] (and thrusts [N])."""
+    _MOTOR_CMD.check(data)
+    speeds[:] = _MOTOR_CMD.block(data, "velocity")
+    if thrusts is not None:
+        thrusts[:] = _MOTOR_CMD.block(data, "effort")
+
+
+def decode_sim_params(data: bytes) -> tuple[float, np.ndarray]:
+    """/quad/sim/params bytes -> (mass [kg], inertia (3,) [kg m^2])."""
+    _SIM_PARAMS.check(data)
+    mass, jx, jy, jz = _SIM_PARAMS.block(data, "position")
+    return mass, np.array([jx, jy, jz])
+
+
+def decode_joint_state(data: bytes) -> tuple[list[str], dict[str, np.ndarray]]:
+    """Any serialized JointState -> (names, {position, velocity, effort: arrays}) (telemetry readers)."""
+    off = 4 + _STAMP.size
+
+    def u32() -> int:
+        nonlocal off
+        off += -(off - 4) % 4
+        (n,) = _U32.unpack_from(data, off)
+        off += 4
+        return n
+
+    def string() -> str:
+        nonlocal off
+        n = u32()
+        text = bytes(data[off:off + n - 1]).decode()
+        off += n
+        return text
+
+    string()  # frame_id
+    names = [string() for _ in range(u32())]
+    arrays = {}
+    for field in ("position", "velocity", "effort"):
+        n = u32()
+        if n:
+            off += -(off - 4) % 8
+        arrays[field] = np.frombuffer(data, dtype="<f8", count=n, offset=off).copy()
+        off += 8 * n
+    return names, arrays
+
+
+# ---------------------------------------------------------------- /diagnostics (message objects: not per tick)
+DiagnosticArray = message_class("diagnostic_msgs/msg/DiagnosticArray")
+DiagnosticStatus = message_class("diagnostic_msgs/msg/DiagnosticStatus")
+KeyValue = message_class("diagnostic_msgs/msg/KeyValue")
+
+OK, WARN, ERROR = b"\x00", b"\x01", b"\x02"  # diagnostic_msgs/DiagnosticStatus levels
+RUN_STATUS_NAME = "simulator"
+RUN_RUNNING, RUN_DONE, RUN_DIVERGED, RUN_ABORTED = "running", "done", "diverged", "aborted"
+RUN_FINAL = (RUN_DONE, RUN_DIVERGED, RUN_ABORTED)
+
+
+def new_status(name: str, message: str, values: Mapping[str, Any], level: bytes = OK) -> Any:
+    """A DiagnosticStatus with key-values (floats as repr, so they read back exactly)."""
+    status = DiagnosticStatus()
+    status.name = name
+    status.hardware_id = name
+    status.message = message
+    status.level = level
+    status.values = [KeyValue(key=k, value=repr(v) if isinstance(v, float) else str(v)) for k, v in values.items()]
+    return status
+
+
+def status_values(status: Any) -> dict[str, str]:
+    """DiagnosticStatus -> {key: value} (strings, as on the wire)."""
+    return {kv.key: kv.value for kv in status.values}
+
+
+@dataclass
+class RunStatus:
+    """The simulator's status on /diagnostics: `status` = running | done | diverged | aborted."""
+    status: str
+    reason: str
+    ticks: int  # control ticks completed
+    t: float  # sim time reached [s]
+    wall_s: float  # wall time since tick 0 [s]
+    published: dict[str, int]  # topic -> messages published (every graph topic; final status only)
+
+    @property
+    def rtf(self) -> float:
+        """Real-time factor: sim time / wall time."""
+        return self.t / self.wall_s if self.wall_s > 0.0 else float("nan")
+
+
+def encode_run_status(run: RunStatus, stamp: int, nodes: Iterable[Any] = ()) -> Any:
+    """DiagnosticArray: status `simulator` (keys status, reason, ticks, t, wall_s, rtf,
+    published.<topic>), then the per-node statuses ``nodes`` (DiagnosticStatus)."""
+    values: dict[str, Any] = dict(status=run.status, reason=run.reason, ticks=run.ticks, t=run.t,
+                                  wall_s=run.wall_s, rtf=run.rtf)
+    values.update({f"published.{topic}": n for topic, n in run.published.items()})
+    level = ERROR if run.status in (RUN_DIVERGED, RUN_ABORTED) else OK
+    msg = DiagnosticArray()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, NS_PER_S)
+    msg.status = [new_status(RUN_STATUS_NAME, run.status, values, level)] + list(nodes)
+    return msg
+
+
+def decode_run_status(msg: Any) -> RunStatus | None:
+    """The simulator's status in a /diagnostics DiagnosticArray, or None if it holds none."""
+    for status in msg.status:
+        if status.name == RUN_STATUS_NAME:
+            v = status_values(status)
+            published = {k[len("published."):]: int(n) for k, n in v.items() if k.startswith("published.")}
+            return RunStatus(status=v["status"], reason=v["reason"], ticks=int(v["ticks"]), t=float(v["t"]),
+                             wall_s=float(v["wall_s"]), published=published)
+    return None
+
+
+def warm_up() -> None:
+    """Run every encoder and decoder once, so the numba kernels they call are loaded before the
+    lockstep starts (the first call of a kernel in a process costs milliseconds)."""
+    state, ref, v3 = np.zeros(12), np.zeros(10), np.zeros(3)
+    decode_odometry(OdometryEncoder().encode(0, state), state)
+    decode_reference(ReferenceEncoder().encode(0, ref), ref, v3)
+    decode_accel(Vector3Encoder(ACCEL_CMD.name, accel=True).encode(0, v3), v3)
+    decode_attitude_cmd(attitude_cmd_encoder().encode(0), np.zeros(4))
+    decode_motor_cmd(motor_cmd_encoder().encode(0), np.zeros(4), np.zeros(4))

@@ -1,0 +1,199 @@
+"""The rclpy side shared by every node of the graph.
+
+:class:`GraphNode`: parameters declared from the node's dataclasses; raw (serialized) publishers
+that count what they publish and subscriptions that hand over the bytes (quad_msgs_py.codecs
+encodes and decodes them: no rclpy message objects on the per-tick path); a wall-clock timer for
+compute statistics; and the :class:`Handshake` of quad_msgs_py.nodes.handshake. Any rclpy node
+(the recorder too) can take part in the handshake with ``Handshake(node)``.
+"""
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, Mapping, Sequence
+
+from rclpy.clock import Clock, ClockType
+from rclpy.duration import Duration
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from quad_msgs_py import codecs
+from quad_msgs_py.codecs import DiagnosticStatus, new_status, status_values
+from quad_msgs_py.nodes import handshake as hs
+from quad_msgs_py.nodes.lockstep import TickInputs, TickSchedule
+from quad_msgs_py.nodes.parameters import declare_parameters
+from quad_msgs_py.topics import GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS, SIMULATOR, QosSpec, Topic, message_class
+
+_GRAPH_TOPIC_NAMES = frozenset(t.name for t in GRAPH_TOPICS)
+STEADY = ClockType.STEADY_TIME
+
+
+def rclpy_qos(spec: QosSpec) -> QoSProfile:
+    """topics.QosSpec -> rclpy QoSProfile."""
+    return QoSProfile(history=HistoryPolicy[spec.history.upper()], depth=spec.depth,
+                      reliability=ReliabilityPolicy[spec.reliability.upper()],
+                      durability=DurabilityPolicy[spec.durability.upper()])
+
+
+def endpoint_counts(node: Node) -> dict[str, int]:
+    """The handshake's ``ready`` values of ``node``: matched endpoints of its graph-topic publishers
+    (``pub.<topic>``) and subscriptions (``matched.<topic>``, the smallest over its subscriptions)."""
+    out: dict[str, int] = {}
+    for pub in node.publishers:
+        if pub.topic_name in _GRAPH_TOPIC_NAMES:
+            out[hs.PUB + pub.topic_name] = pub.get_subscription_count()
+    for sub in node.subscriptions:
+        if sub.topic_name in _GRAPH_TOPIC_NAMES:
+            key = hs.MATCHED + sub.topic_name
+            out[key] = min(out.get(key, 1 << 30), sub.get_publisher_count())
+    return out
+
+
+class Handshake:
+    """One node's part in the start/end handshake (see quad_msgs_py.nodes.handshake).
+
+    Reports ``ready`` values until the simulator says ``running``; on the simulator's ``end`` calls
+    ``on_end(status)`` and answers ``final`` with ``final_values()`` (if given). ``reports`` holds the
+    latest message of every node: name -> (phase, values)."""
+
+    def __init__(self, node: Node, final_values: Callable[[], Mapping[str, Any]] | None = None,
+                 on_end: Callable[[str], None] | None = None,
+                 on_report: Callable[[str, str, dict[str, str]], None] | None = None,
+                 poll_period: float = 0.02) -> None:
+        self.node = node
+        self.reports: dict[str, tuple[str, dict[str, str]]] = {}
+        self.running = False
+        self.ended = False
+        self._final_values, self._on_end, self._on_report = final_values, on_end, on_report
+        qos = rclpy_qos(HANDSHAKE_QOS)
+        self._pub = node.create_publisher(DiagnosticStatus, GRAPH_STATUS.name, qos)
+        node.create_subscription(DiagnosticStatus, GRAPH_STATUS.name, self._on_status, qos)
+        self._last: dict[str, int] | None = None
+        self._timer = node.create_timer(poll_period, self.poll, clock=Clock(clock_type=STEADY))
+
+    def send(self, phase: str, values: Mapping[str, Any]) -> None:
+        self._pub.publish(new_status(self.node.get_name(), phase, values))
+
+    def poll(self) -> None:
+        """Report the endpoints' matching state if it changed."""
+        counts = endpoint_counts(self.node)
+        if counts != self._last:
+            self._last = counts
+            self.send(hs.READY, counts)
+
+    def stop_polling(self) -> None:
+        self._timer.cancel()
+
+    def _on_status(self, msg: Any) -> None:
+        values = status_values(msg)
+        self.reports[msg.name] = (msg.message, values)
+        if self._on_report is not None:
+            self._on_report(msg.name, msg.message, values)
+        if msg.name != SIMULATOR or msg.name == self.node.get_name():
+            return
+        if msg.message == hs.RUNNING and not self.running:
+            self.running = True
+            self.stop_polling()
+        elif msg.message == hs.END and not self.ended:
+            self.ended = True
+            self.stop_polling()
+            if self._on_end is not None:
+                self._on_end(values.get("status", ""))
+            if self._final_values is not None:
+                self.send(hs.FINAL, self._final_values())
+
+    def flush(self, timeout: float = 1.0) -> None:
+        """Wait (at most ``timeout`` s) until every subscriber acknowledged our handshake messages."""
+        self._pub.wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9)))
+
+
+class CountedPublisher:
+    """A raw publisher of one graph topic that counts what it publishes."""
+    __slots__ = ("topic", "count", "_publish")
+
+    def __init__(self, node: Node, topic: Topic) -> None:
+        self.topic = topic.name
+        self.count = 0
+        self._publish = node.create_publisher(message_class(topic.type), topic.name, rclpy_qos(GRAPH_QOS)).publish
+
+    def publish(self, data: bytes) -> None:
+        self.count += 1
+        self._publish(data)
+
+
+class GraphNode(Node):
+    """Base of the graph's nodes: parameters from ``param_classes`` (``self.params``, in order),
+    counted raw publishers, raw subscriptions, compute statistics, the handshake.
+
+    Subclasses compute in their callbacks, wrapping the work of one tick in ``tick_started()`` /
+    ``tick_done()``; they set ``finished`` (and ``exit_code``) when they are done. Before the first
+    tick they call their core objects once on throwaway instances (numba loads kernels on first
+    use, which would otherwise land in tick 0's wall time)."""
+
+    def __init__(self, name: str, param_classes: Sequence[type], **node_kwargs: Any) -> None:
+        super().__init__(name, **node_kwargs)
+        self.params = declare_parameters(self, param_classes)
+        codecs.warm_up()
+        self.publishers_by_topic: dict[str, CountedPublisher] = {}
+        self.finished = False
+        self.exit_code = 0
+        self.ticks = 0
+        self.compute_s = 0.0
+        self.compute_max_s = 0.0
+        self._tick_start = 0.0
+        self.handshake = self.make_handshake()
+
+    def make_handshake(self) -> Handshake:
+        return Handshake(self, self.final_values, self.on_run_end)
+
+    # -- wiring
+    def publisher(self, topic: Topic) -> CountedPublisher:
+        pub = CountedPublisher(self, topic)
+        self.publishers_by_topic[topic.name] = pub
+        return pub
+
+    def subscribe(self, topic: Topic, callback: Callable[[bytes], None]) -> None:
+        self.create_subscription(message_class(topic.type), topic.name, callback, rclpy_qos(GRAPH_QOS), raw=True)
+
+    def subscribe_ticks(self, schedule: TickSchedule, topics: Sequence[Topic],
+                        needs: Callable[[int], Sequence[str]], on_tick: Callable[[int, list[bytes]], None]) -> None:
+        """Subscribe to ``topics`` and call ``on_tick(stamp, messages)`` (after ``tick_started``) once
+        a tick has every topic ``needs(k)`` names (lockstep.TickInputs)."""
+        inputs = TickInputs(schedule, needs, [t.name for t in topics])
+        for topic in topics:
+            def on_message(data: bytes, name: str = topic.name) -> None:
+                tick = inputs.offer(name, data)
+                if tick is not None:
+                    self.tick_started()
+                    on_tick(*tick)
+            self.subscribe(topic, on_message)
+
+    # -- statistics
+    def tick_started(self) -> None:
+        self._tick_start = time.perf_counter()
+
+    def tick_done(self) -> None:
+        dt = time.perf_counter() - self._tick_start
+        self.ticks += 1
+        self.compute_s += dt
+        if dt > self.compute_max_s:
+            self.compute_max_s = dt
+
+    def published(self) -> dict[str, int]:
+        return {name: pub.count for name, pub in self.publishers_by_topic.items()}
+
+    def final_values(self) -> dict[str, Any]:
+        return hs.final_values(self.published(), self.ticks, self.compute_s, self.compute_max_s)
+
+    # -- end
+    def on_run_end(self, status: str) -> None:
+        """The simulator ended the run (its final report follows): stop."""
+        self.finished = True
+
+    def interrupt(self, reason: str) -> None:
+        """SIGINT / SIGTERM: stop now."""
+        self.get_logger().info(f"stopping: {reason}")
+        self.finished = True
+
+    def flush(self, timeout: float = 1.0) -> None:
+        """Before destruction: let the last messages reach their subscribers (at most ``timeout`` s)."""
+        self.handshake.flush(timeout)

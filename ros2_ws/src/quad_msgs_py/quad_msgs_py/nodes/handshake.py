@@ -1,0 +1,78 @@
+"""The start and end handshake of the lockstep, as plain logic (the rclpy side is graph_node.py).
+
+Topic :data:`quad_msgs_py.topics.GRAPH_STATUS` (DiagnosticStatus, transient_local; not recorded).
+Each message: ``name`` = the sending node, ``message`` = a phase, ``values`` = key-values.
+
+Start. Until the run starts, every node reports the matching state of its endpoints on graph topics
+whenever it changes (phase ``ready``): ``pub.<topic>`` = subscriptions its publisher is matched with,
+``matched.<topic>`` = publishers its subscription(s) are matched with (the smallest if several). The
+simulator starts tick 0 only when :func:`start_blockers` finds nothing missing: every expected node
+reported; each of their subscriptions sees its publisher; each publisher is matched with every
+subscription the graph shows on its topic (so the recorder, the TimeSource /clock subscriptions and
+every downstream node get tick 0); and, if a recorder is expected, it subscribes to every graph topic
+(a recorder that reports too is checked like any node). Then it sends phase ``running``.
+
+End. At t_end (or on divergence or abort) the simulator sends phase ``end`` with ``status``; every
+node answers phase ``final`` with its counts ``published.<topic>`` and its compute statistics
+(:func:`final_values`), and finishes. The simulator waits for these (``final_timeout``) and publishes
+on /diagnostics the run status with ``published.<topic>`` for every graph topic: each node's own
+count, as reported (a topic whose node never answered is reported as -1 and named in the reason).
+"""
+from __future__ import annotations
+
+from typing import Iterable, Mapping
+
+from quad_msgs_py.topics import GRAPH_TOPICS, RECORDER
+
+READY, RUNNING, END, FINAL = "ready", "running", "end", "final"
+PUB, MATCHED, PUBLISHED = "pub.", "matched.", "published."
+
+
+def start_blockers(reports: Mapping[str, Mapping[str, str]], expected: Iterable[str],
+                   graph_subscriptions: Mapping[str, list[str]], expect_recorder: bool) -> list[str]:
+    """What keeps tick 0 from starting (empty: start).
+
+    reports: node -> its latest ``ready`` values (the simulator's own included);
+    expected: nodes that must have reported; graph_subscriptions: topic -> names of the nodes of
+    every subscription the graph shows on it (one entry per subscription)."""
+    blockers = [f"node '{n}' has not reported" for n in expected if n not in reports]
+    for node, values in sorted(reports.items()):
+        for key, value in values.items():
+            if key.startswith(MATCHED) and int(value) < 1:
+                blockers.append(f"{node}: its subscription to {key[len(MATCHED):]} sees no publisher")
+    for topic in GRAPH_TOPICS:
+        subscriptions = graph_subscriptions.get(topic.name, [])
+        report = reports.get(topic.publisher)
+        if report is None or not subscriptions:
+            continue
+        matched = int(report.get(PUB + topic.name, 0))
+        if matched < len(subscriptions):
+            blockers.append(f"{topic.publisher}: {topic.name} matched with {matched} of "
+                            f"{len(subscriptions)} subscriptions ({', '.join(sorted(subscriptions))})")
+    if expect_recorder:
+        absent = [t.name for t in GRAPH_TOPICS if RECORDER not in graph_subscriptions.get(t.name, [])]
+        if absent:
+            blockers.append(f"{RECORDER} does not subscribe to {', '.join(absent)}")
+    return blockers
+
+
+def final_values(published: Mapping[str, int], ticks: int, compute_s: float, compute_max_s: float) -> dict:
+    """A node's ``final`` report: its published counts, the ticks it computed and their cost."""
+    values: dict = {PUBLISHED + topic: n for topic, n in published.items()}
+    values.update(ticks=ticks, compute_total_s=compute_s, compute_max_us=compute_max_s * 1e6,
+                  compute_mean_us=compute_s / ticks * 1e6 if ticks else 0.0)
+    return values
+
+
+def published_counts(finals: Mapping[str, Mapping[str, str]]) -> tuple[dict[str, int], list[str]]:
+    """Every graph topic's published count from the nodes' ``final`` reports (the simulator's own
+    included): {topic: n}, -1 where the publishing node did not report, and the missing nodes."""
+    counts, missing = {}, set()
+    for topic in GRAPH_TOPICS:
+        report = finals.get(topic.publisher)
+        if report is None:
+            counts[topic.name] = -1
+            missing.add(topic.publisher)
+        else:
+            counts[topic.name] = int(report.get(PUBLISHED + topic.name, 0))
+    return counts, sorted(missing)

@@ -1,0 +1,114 @@
+"""The lockstep's bookkeeping in plain Python: which tick a stamp is, and the inputs of one tick.
+
+Every message of tick k carries header.stamp = t_k = k / attitude_rate (as integer nanoseconds,
+quad_msgs_py.codecs.stamp_ns). A node computes tick k when it holds every input it needs with that
+exact stamp, never from "the latest message"; inputs that arrive early (the trajectory generator
+publishes one tick ahead) wait in :class:`StampedInputs` until their tick comes.
+"""
+from __future__ import annotations
+
+from typing import Callable, Iterable, Sequence
+
+from quad_msgs_py.codecs import NS_PER_S, stamp_ns, stamp_of
+from quad_msgs_py.parameters import ParameterError
+
+
+class TickSchedule:
+    """Tick k at t_k = k * (1 / attitude_rate) (the float the simulator and the offline runner use);
+    the position loop runs on ticks k % decimation == 0, decimation = attitude_rate / position_rate
+    (a whole number, else ParameterError naming ``node``'s position_rate)."""
+
+    def __init__(self, attitude_rate: float, position_rate: float | None = None, node: str = "") -> None:
+        self.tick_dt = 1.0 / attitude_rate
+        ratio = attitude_rate / (position_rate or attitude_rate)
+        self.decimation = round(ratio)
+        if self.decimation < 1 or abs(ratio - self.decimation) > 1e-9:
+            raise ParameterError(node, "position_rate", position_rate,
+                                 f"attitude_rate ({attitude_rate}) divided by a whole number")
+        self._ns_per_tick = NS_PER_S * self.tick_dt
+
+    def time(self, k: int) -> float:
+        """t_k [s]."""
+        return k * self.tick_dt
+
+    def stamp(self, k: int) -> int:
+        """Stamp of tick k [ns]."""
+        return stamp_ns(k * self.tick_dt)
+
+    def tick(self, stamp: int) -> int:
+        """The tick k of a stamp [ns]."""
+        return round(stamp / self._ns_per_tick)
+
+    def is_position_tick(self, k: int) -> bool:
+        return k % self.decimation == 0
+
+    def next_position_tick(self, k: int) -> int:
+        """The first position tick >= k."""
+        return -(-k // self.decimation) * self.decimation
+
+
+class StampedInputs:
+    """Serialized inputs of a few topics, by stamp, until the tick that needs them has them all.
+
+    ``put`` stores a message under its stamp; ``take`` returns the messages of one stamp for the
+    given topics, or None while one is missing, and forgets that stamp and every older one.
+    At most ``depth`` stamps wait per topic: more means an input is missing for good, an error."""
+
+    def __init__(self, topics: Iterable[str], depth: int = 64) -> None:
+        self._waiting: dict[str, dict[int, bytes]] = {t: {} for t in topics}
+        self._depth = depth
+        self.consumed = -1  # the newest stamp taken [ns]
+
+    def put(self, topic: str, stamp: int, data: bytes) -> None:
+        if stamp <= self.consumed:
+            raise ValueError(f"{topic}: message stamped {stamp} ns arrived after tick {self.consumed} ns was computed")
+        waiting = self._waiting[topic]
+        if stamp in waiting:
+            raise ValueError(f"{topic}: two messages stamped {stamp} ns")
+        if len(waiting) >= self._depth:
+            raise ValueError(f"{topic}: {len(waiting)} messages wait for other inputs "
+                             f"(oldest stamped {min(waiting)} ns): an input is missing")
+        waiting[stamp] = data
+
+    def take(self, stamp: int, topics: Iterable[str]) -> list[bytes] | None:
+        out = []
+        for topic in topics:
+            data = self._waiting[topic].get(stamp)
+            if data is None:
+                return None
+            out.append(data)
+        self.consumed = stamp
+        for waiting in self._waiting.values():
+            for old in [s for s in waiting if s <= stamp]:
+                del waiting[old]
+        return out
+
+    def pending(self) -> dict[str, list[int]]:
+        """Stamps waiting per topic (for timeout messages)."""
+        return {t: sorted(w) for t, w in self._waiting.items()}
+
+
+class TickInputs:
+    """A node's inputs tick by tick: ``needs(k)`` names the topics tick k computes from (empty: the
+    node skips that tick). ``offer`` files a message and returns (stamp, messages in the order of
+    ``needs(k)``) once its tick has them all, else None; messages a tick does not need are dropped."""
+
+    def __init__(self, schedule: TickSchedule, needs: Callable[[int], Sequence[str]], topics: Iterable[str]) -> None:
+        self.schedule = schedule
+        self._needs = needs
+        self.inputs = StampedInputs(topics)
+
+    def offer(self, topic: str, data: bytes) -> tuple[int, list[bytes]] | None:
+        stamp = stamp_of(data)
+        needed = self._needs(self.schedule.tick(stamp))
+        if topic not in needed:
+            return None
+        self.inputs.put(topic, stamp, data)
+        got = self.inputs.take(stamp, needed)
+        return None if got is None else (stamp, got)
+
+
+def on_position_ticks(schedule: TickSchedule, topics: Sequence[str]) -> Callable[[int], Sequence[str]]:
+    """``needs`` for a node that computes from all of ``topics`` on position ticks only."""
+    topics, nothing = tuple(topics), ()
+    return lambda k: topics if schedule.is_position_tick(k) else nothing

@@ -1,0 +1,87 @@
+"""Running graph nodes: one per process (``main`` of every node module) or several on one executor.
+
+rclpy's own signal handlers are off: SIGINT and SIGTERM set a flag, the spin loop then calls every
+node's ``interrupt`` (the simulator publishes ``aborted`` so the recorder closes its bag) and keeps
+spinning until the nodes finish (at most ``grace`` seconds). A node whose parameters are invalid
+stops at construction: its ParameterError is printed as one line and the exit code is 2.
+"""
+from __future__ import annotations
+
+import signal
+import sys
+import time
+from typing import Callable, Sequence
+
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
+
+from quad_msgs_py.parameters import ConfigError, ParameterError
+
+EXIT_PARAMETERS = 2
+
+
+class StopSignals:
+    """Records SIGINT / SIGTERM instead of raising (installed by ``__init__``)."""
+
+    def __init__(self) -> None:
+        self.received: list[int] = []
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda number, frame: self.received.append(number))
+
+    @property
+    def name(self) -> str:
+        return signal.Signals(self.received[0]).name if self.received else ""
+
+
+def spin_until_finished(executor, nodes: Sequence, stop: StopSignals, finished: Callable[[object], bool],
+                        grace: float = 5.0) -> int:
+    """Spin until ``finished(node)`` for every node; on a stop signal interrupt them all and allow
+    ``grace`` s to finish. Returns 128 + the signal number if interrupted, else 0."""
+    deadline = None
+    while not all(finished(n) for n in nodes):
+        executor.spin_once(timeout_sec=0.05)
+        if stop.received and deadline is None:
+            deadline = time.monotonic() + grace
+            for node in nodes:
+                if not finished(node):
+                    node.interrupt(f"signal {stop.name}")
+        if deadline is not None and time.monotonic() > deadline:
+            break
+    return 128 + stop.received[0] if stop.received else 0
+
+
+def flush(nodes: Sequence, timeout: float = 1.0) -> None:
+    """Let every node's last messages reach their subscribers (nodes with a ``flush`` method)."""
+    for node in nodes:
+        if hasattr(node, "flush"):
+            node.flush(timeout)
+
+
+def run_node(factory: Callable[[], object], name: str, args: list[str] | None = None) -> int:
+    """Run one graph node in this process until it finishes; returns the process exit code."""
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopSignals()
+    try:
+        try:
+            node = factory()
+        except (ParameterError, ConfigError) as exc:
+            print(f"{name}: {exc}" if not str(exc).startswith(f"{name}:") else str(exc), file=sys.stderr)
+            return EXIT_PARAMETERS
+        executor = EventsExecutor()
+        executor.add_node(node)
+        interrupted = spin_until_finished(executor, [node], stop, lambda n: n.finished)
+        flush([node])
+        code = node.exit_code or interrupted
+        executor.shutdown()
+        node.destroy_node()
+        return code
+    finally:
+        rclpy.try_shutdown()
+
+
+def node_main(factory: Callable[[], object], name: str) -> Callable[[list[str] | None], int]:
+    """The ``main(args=None) -> exit code`` of a node module (and its console command)."""
+    def main(args: list[str] | None = None) -> int:
+        return run_node(factory, name, args)
+    return main

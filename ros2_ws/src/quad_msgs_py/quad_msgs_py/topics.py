@@ -1,0 +1,96 @@
+"""Topic names, message types, QoS profiles and the wiring of the node graph (imports no rclpy).
+
+The table below is the contract of ../../../../docs/architecture.md: which node publishes each topic
+and which nodes compute from it. The recorder subscribes to every topic of :data:`GRAPH_TOPICS` on
+top of that. QoS is plain data here (:class:`QosSpec`); ``quad_msgs_py.nodes`` turns it into rclpy
+profiles and the bag writer copies it into ``offered_qos_profiles``.
+
+Besides the recorded topics, :data:`GRAPH_STATUS` carries the start/end handshake of the lockstep
+(quad_msgs_py.nodes.handshake): it is bookkeeping, never recorded and not counted.
+"""
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from functools import cache
+
+# Node names users type (DESIGN.md, "Names users type").
+SIMULATOR = "simulator"
+TRAJECTORY_GENERATOR = "trajectory_generator"
+POSITION_CONTROLLER = "position_controller"
+FLATNESS_CONVERTER = "flatness_converter"
+ATTITUDE_CONTROLLER = "attitude_controller"
+RECORDER = "recorder"
+CONTROL_NODES = (TRAJECTORY_GENERATOR, POSITION_CONTROLLER, FLATNESS_CONVERTER, ATTITUDE_CONTROLLER)
+NODE_NAMES = (SIMULATOR,) + CONTROL_NODES
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """A QoS profile as data: reliability, history, depth, durability (rclpy policy names)."""
+    reliability: str
+    history: str
+    depth: int
+    durability: str
+
+
+# Every recorded topic: reliable and volatile, with a history deep enough that a recorder lagging
+# behind by up to HISTORY_DEPTH messages on one topic loses nothing (keep_last drops only beyond it).
+# 2000 messages = 2 s of sim time at 1 kHz (ours: about 0.7 s of wall time at 3x real time; a
+# reader that lags more than that is broken, not slow).
+HISTORY_DEPTH = 2000
+GRAPH_QOS = QosSpec(reliability="reliable", history="keep_last", depth=HISTORY_DEPTH, durability="volatile")
+# The handshake: transient_local, so a node that joins late still gets the last report of every
+# other node (keep_last 1 per writer would suffice; a few more cost nothing).
+HANDSHAKE_QOS = QosSpec(reliability="reliable", history="keep_last", depth=10, durability="transient_local")
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic of the graph: its name, its message type and its wiring."""
+    name: str
+    type: str  # "pkg/msg/Type"
+    publisher: str  # the node that publishes it
+    subscribers: tuple[str, ...]  # nodes that compute from it (the recorder comes on top)
+
+
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", SIMULATOR, (TRAJECTORY_GENERATOR,))
+ODOM = Topic("/quad/odom", "nav_msgs/msg/Odometry", SIMULATOR,
+             (POSITION_CONTROLLER, FLATNESS_CONVERTER, ATTITUDE_CONTROLLER))
+REFERENCE = Topic("/quad/reference", "trajectory_msgs/msg/MultiDOFJointTrajectory", TRAJECTORY_GENERATOR,
+                  (POSITION_CONTROLLER, FLATNESS_CONVERTER))
+ACCEL_CMD = Topic("/quad/accel_cmd", "geometry_msgs/msg/AccelStamped", POSITION_CONTROLLER,
+                  (FLATNESS_CONVERTER,))
+ATTITUDE_CMD = Topic("/quad/attitude_cmd", "sensor_msgs/msg/JointState", FLATNESS_CONVERTER,
+                     (ATTITUDE_CONTROLLER,))
+MOTOR_CMD = Topic("/quad/motor_cmd", "sensor_msgs/msg/JointState", ATTITUDE_CONTROLLER, (SIMULATOR,))
+ACCEL_TRUE = Topic("/quad/accel_true", "geometry_msgs/msg/AccelStamped", SIMULATOR, ())
+DELTA_HAT = Topic("/quad/mrac/delta_hat", "geometry_msgs/msg/Vector3Stamped", POSITION_CONTROLLER, ())
+MRAC_TELEMETRY = Topic("/quad/mrac/telemetry", "sensor_msgs/msg/JointState", POSITION_CONTROLLER, ())
+ATTITUDE_TELEMETRY = Topic("/quad/attitude/telemetry", "sensor_msgs/msg/JointState", ATTITUDE_CONTROLLER, ())
+SIM_PARAMS = Topic("/quad/sim/params", "sensor_msgs/msg/JointState", SIMULATOR, ())
+# Only the simulator publishes here: its periodic progress and, at the end, the run status with the
+# published counts of every node (collected through the handshake), see quad_msgs_py.nodes.handshake.
+DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", SIMULATOR, ())
+
+GRAPH_TOPICS = (CLOCK, ODOM, REFERENCE, ACCEL_CMD, ATTITUDE_CMD, MOTOR_CMD, ACCEL_TRUE, DELTA_HAT,
+                MRAC_TELEMETRY, ATTITUDE_TELEMETRY, SIM_PARAMS, DIAGNOSTICS)
+"""Every recorded topic; the simulator's final status has ``published.<name>`` for each."""
+
+GRAPH_STATUS = Topic("/lockstep/status", "diagnostic_msgs/msg/DiagnosticStatus", "*", ("*",))
+"""The handshake topic: every graph node publishes and subscribes. Outside ``/quad/``, so a
+recorder of ``/quad/*``, ``/clock`` and ``/diagnostics`` leaves it out."""
+
+TOPICS_BY_NAME = {t.name: t for t in GRAPH_TOPICS}
+
+
+def published_by(node: str) -> tuple[Topic, ...]:
+    """The recorded topics ``node`` publishes."""
+    return tuple(t for t in GRAPH_TOPICS if t.publisher == node)
+
+
+@cache
+def message_class(type_name: str) -> type:
+    """The message class of ``"pkg/msg/Type"`` (rosidl_runtime_py is not available here)."""
+    package, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{package}.{kind}"), name)

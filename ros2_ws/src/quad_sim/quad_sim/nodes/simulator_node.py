@@ -1,0 +1,230 @@
+"""The ``simulator`` node: owns /clock and drives the lockstep (docs/architecture.md, "One tick k").
+
+Tick k: publish /clock = t_k and /quad/odom stamped t_k (the true state, attitude as a quaternion);
+wait for /quad/motor_cmd stamped t_k; integrate [t_k, t_k+1) with quad_sim.simulator.Simulator;
+start tick k+1 (/clock, /quad/odom), and only then, off the critical path, publish
+/quad/accel_true stamped t_k (mean acceleration over the tick) and, when the mass or inertia
+changed (and before tick 0), /quad/sim/params stamped t_k. Tick 0 waits for the start handshake
+(quad_msgs_py.nodes.handshake), so no subscriber misses it. At the end (t_end, divergence, a missing
+input after ``input_timeout`` wall seconds, a failed discovery, a signal) it collects every node's
+published counts and publishes the run status on /diagnostics; ``status_file`` gets it as JSON.
+
+    python -m quad_sim.nodes.simulator_node --ros-args --params-file config/paper.yaml -p use_sim_time:=true
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from quad_msgs_py import codecs
+from quad_msgs_py.nodes import handshake as hs
+from quad_msgs_py.nodes.graph_node import STEADY, GraphNode, Handshake, endpoint_counts, rclpy_qos
+from quad_msgs_py.nodes.lockstep import TickSchedule
+from quad_msgs_py.nodes.runner import node_main
+from quad_msgs_py.parameters import spec
+from quad_msgs_py.topics import (ACCEL_TRUE, CLOCK, CONTROL_NODES, DIAGNOSTICS, GRAPH_QOS, GRAPH_TOPICS,
+                                 MOTOR_CMD, ODOM, SIM_PARAMS, SIMULATOR)
+from quad_sim.simulator import DONE, RUNNING, Simulator, SimulatorParams
+from rclpy.clock import Clock
+from rclpy.duration import Duration
+
+EXIT_CODES = {codecs.RUN_DONE: 0, codecs.RUN_DIVERGED: 1, codecs.RUN_ABORTED: 3}
+
+
+@dataclass
+class SimulatorNodeParams:
+    """The node's own parameters (wall-clock behaviour of the lockstep; all ours)."""
+    expect_recorder: bool = spec(False)  # tick 0 also waits until the recorder subscribes to every topic
+    final_timeout: float = spec(3.0, exclusive_minimum=0.0)  # wait for the nodes' final counts [s]
+    progress_period: float = spec(1.0, exclusive_minimum=0.0)  # progress on /diagnostics and stderr [s]
+    status_file: str = spec("")  # write the final run status here as JSON ("" = nowhere)
+
+
+class SimulatorNode(GraphNode):
+    """The plant in the loop; ``finished`` once the final run status is out."""
+
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__(SIMULATOR, (SimulatorParams, SimulatorNodeParams), **node_kwargs)
+        self.sim_params, self.node_params = self.params
+        self.sim = Simulator(self.sim_params)
+        Simulator(self.sim_params).step(np.zeros(4))  # warm-up
+        self.schedule = TickSchedule(self.sim_params.attitude_rate)
+        self._clock, self._odom = self.publisher(CLOCK), self.publisher(ODOM)
+        self._accel_true, self._sim_params = self.publisher(ACCEL_TRUE), self.publisher(SIM_PARAMS)
+        self._diagnostics = self.create_publisher(codecs.DiagnosticArray, DIAGNOSTICS.name, rclpy_qos(GRAPH_QOS))
+        self._diagnostics_count = 0
+        self.subscribe(MOTOR_CMD, self._on_motor_cmd)
+        self._clock_enc, self._odom_enc = codecs.ClockEncoder(), codecs.OdometryEncoder()
+        self._accel_enc = codecs.Vector3Encoder(ACCEL_TRUE.name, accel=True)
+        self._params_enc = codecs.sim_params_encoder()
+        self._speeds = np.zeros(4)
+        self.stamp = 0  # stamp of the current tick [ns]
+        self.phase = "waiting"  # waiting -> running -> ending -> finished
+        self.status, self.reason = codecs.RUN_RUNNING, ""
+        self._created = self._last_change = time.monotonic()
+        self._wall_start = self._wall_end = 0.0
+        self._last_k = -1
+        self._end_deadline = 0.0
+        steady = Clock(clock_type=STEADY)
+        self._watchdog = self.create_timer(min(0.1, self.sim_params.input_timeout / 4), self._check, clock=steady)
+        self._progress = self.create_timer(self.node_params.progress_period, self._report_progress, clock=steady)
+
+    def make_handshake(self) -> Handshake:
+        return Handshake(self, on_report=self._on_report)
+
+    # -- start
+    def _on_report(self, name: str, phase: str, values: dict) -> None:
+        if self.phase == "waiting" and phase == hs.READY:
+            self._try_start()
+        elif self.phase == "ending" and phase == hs.FINAL:
+            self._try_finish()
+
+    def start_blockers(self) -> list[str]:
+        reports = {name: values for name, (phase, values) in self.handshake.reports.items() if phase == hs.READY}
+        reports[SIMULATOR] = {k: str(v) for k, v in endpoint_counts(self).items()}
+        graph = {t.name: [i.node_name for i in self.get_subscriptions_info_by_topic(t.name)] for t in GRAPH_TOPICS}
+        return hs.start_blockers(reports, CONTROL_NODES, graph, self.node_params.expect_recorder)
+
+    def _try_start(self) -> None:
+        if self.phase != "waiting" or self.start_blockers():
+            return
+        self.phase = "running"
+        self.handshake.stop_polling()
+        self.handshake.send(hs.RUNNING, {})
+        self.get_logger().info(f"all subscribers matched: starting {self.sim.n_ticks} ticks")
+        self._wall_start = time.monotonic()
+        self._last_change = self._wall_start
+        self._publish_sim_params(0)
+        self._publish_tick()
+
+    # -- the lockstep
+    def _publish_tick(self) -> None:
+        self.stamp = stamp = codecs.stamp_ns(self.sim.t)
+        self._clock.publish(self._clock_enc.encode(stamp))
+        self._odom.publish(self._odom_enc.encode(stamp, self.sim.state))
+
+    def _publish_sim_params(self, stamp: int) -> None:
+        codecs.encode_sim_params(self._params_enc, self.sim.mass, self.sim.inertia)
+        self._sim_params.publish(self._params_enc.encode(stamp))
+
+    def _on_motor_cmd(self, data: bytes) -> None:
+        stamp = codecs.stamp_of(data)
+        if self.phase != "running":
+            return
+        if stamp != self.stamp:
+            self.end(codecs.RUN_ABORTED, f"{MOTOR_CMD.name} stamped {stamp} ns while waiting for tick "
+                                         f"{self.sim.k} ({self.stamp} ns)")
+            return
+        self.tick_started()
+        codecs.decode_motor_cmd(data, self._speeds)
+        sim = self.sim
+        sim.step(self._speeds)
+        self.tick_done()
+        if sim.status == RUNNING:
+            self._publish_tick()
+        self._accel_true.publish(self._accel_enc.encode(stamp, sim.accel_true))
+        if sim.params_changed:
+            self._publish_sim_params(stamp)
+        if sim.status != RUNNING:
+            self.end(codecs.RUN_DONE if sim.status == DONE else codecs.RUN_DIVERGED, sim.reason)
+
+    # -- wall clock: discovery and input timeouts, progress
+    def _check(self) -> None:
+        now = time.monotonic()
+        if self.phase == "waiting":
+            self._try_start()
+            if self.phase == "waiting" and now - self._created > self.sim_params.discovery_timeout:
+                self.end(codecs.RUN_ABORTED, f"discovery not complete after {self.sim_params.discovery_timeout} s: "
+                                             + "; ".join(self.start_blockers()))
+        elif self.phase == "running":
+            if self.sim.k != self._last_k:
+                self._last_k, self._last_change = self.sim.k, now
+            elif now - self._last_change > self.sim_params.input_timeout:
+                self.end(codecs.RUN_ABORTED, f"no {MOTOR_CMD.name} for tick {self.sim.k} "
+                                             f"(t = {self.sim.t:.3f} s) within {self.sim_params.input_timeout} s")
+        elif self.phase == "ending" and now > self._end_deadline:
+            self._finish()
+
+    def run_status(self, published: dict[str, int]) -> codecs.RunStatus:
+        wall = (self._wall_end or time.monotonic()) - self._wall_start if self._wall_start else 0.0
+        return codecs.RunStatus(self.status, self.reason, self.sim.k, self.sim.t, wall, published)
+
+    def _report_progress(self) -> None:
+        if self.phase != "running":
+            return
+        run = self.run_status({})
+        self._publish_diagnostics(codecs.encode_run_status(run, self.stamp))
+        print(f"[simulator] progress t={run.t:.3f} ticks={run.ticks} n_ticks={self.sim.n_ticks} "
+              f"rtf={run.rtf:.3f}", file=sys.stderr, flush=True)
+
+    def _publish_diagnostics(self, msg: Any) -> None:
+        self._diagnostics_count += 1
+        self._diagnostics.publish(msg)
+
+    # -- end
+    def end(self, status: str, reason: str) -> None:
+        """Stop ticking, ask every node for its counts, then publish the final status."""
+        if self.phase in ("ending", "finished"):
+            return
+        self._wall_end = time.monotonic()
+        self.phase = "ending"
+        self.status, self.reason = status, reason
+        self.handshake.stop_polling()
+        self.handshake.send(hs.END, {"status": status, "reason": reason, "ticks": self.sim.k})
+        self._end_deadline = time.monotonic() + self.node_params.final_timeout
+        log = self.get_logger().info if status == codecs.RUN_DONE else self.get_logger().error
+        log(f"{status}: {reason}")
+        self._try_finish()
+
+    def _finals(self) -> dict[str, dict[str, str]]:
+        return {name: values for name, (phase, values) in self.handshake.reports.items() if phase == hs.FINAL}
+
+    def _try_finish(self) -> None:
+        if all(n in self._finals() for n in CONTROL_NODES):
+            self._finish()
+
+    def _finish(self) -> None:
+        if self.phase == "finished":
+            return
+        finals = self._finals()
+        own = self.final_values()
+        own[hs.PUBLISHED + DIAGNOSTICS.name] = self._diagnostics_count + 1  # + the final status itself
+        finals[SIMULATOR] = {k: str(v) for k, v in own.items()}
+        published, missing = hs.published_counts(finals)
+        if missing:
+            self.reason += f" (no final counts from {', '.join(missing)})"
+        run = self.run_status(published)
+        nodes = [codecs.new_status(name, hs.FINAL, values) for name, values in sorted(finals.items())]
+        self._publish_diagnostics(codecs.encode_run_status(run, self.stamp, nodes))
+        if self.node_params.status_file:
+            doc = {"status": run.status, "reason": run.reason, "ticks": run.ticks, "t": run.t,
+                   "wall_s": run.wall_s, "rtf": run.rtf, "published": published,
+                   "nodes": {name: dict(values) for name, values in finals.items()}}
+            Path(self.node_params.status_file).write_text(json.dumps(doc, indent=2) + "\n")
+        self.phase = "finished"
+        self.exit_code = EXIT_CODES[run.status]
+        self.finished = True
+
+    def on_run_end(self, status: str) -> None:  # the simulator ends the run itself
+        pass
+
+    def interrupt(self, reason: str) -> None:
+        self.end(codecs.RUN_ABORTED, f"interrupted by {reason}")
+        self._finish()
+
+    def flush(self, timeout: float = 1.0) -> None:
+        super().flush(timeout)
+        self._diagnostics.wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9)))
+
+
+main = node_main(SimulatorNode, SIMULATOR)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
