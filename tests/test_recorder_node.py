@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+from contextlib import contextmanager
 from pathlib import Path
 
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
@@ -29,8 +30,9 @@ from rosbags.typesys import Stores, get_typestore  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from quad_msgs_py.parameters import ParameterError  # noqa: E402
+from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
 from quad_sim.bag_reader import BagReader  # noqa: E402
+from quad_sim.bag_writer import BagWriter  # noqa: E402
 from quad_sim.nodes.recorder_node import create_recorder, from_rclpy, to_rclpy  # noqa: E402
 from quad_sim.recorder_params import (PUBLISHER_QOS, RECORDER_QOS, FinalStatus, QosProfile,  # noqa: E402
                                       RecorderParams, default_bag_name, final_status, request_for)
@@ -168,52 +170,68 @@ def _check_bag(path: Path, per_topic: dict[str, int], diagnostics: int = 1) -> N
     assert seen == {t: list(range(n)) for t, n in per_topic.items()}
 
 
-def test_recorder_in_one_process_closes_on_done_once_every_count_arrived(tmp_path):
+@contextmanager
+def in_process(tmp_path: Path, ticks: int, **params):
+    """A recorder on the test graph's executor, ``ticks`` ticks published and received; yields both."""
     graph = Graph(_domain())
     try:
-        recorder = create_recorder(RecorderParams(bag=str(tmp_path / "bag"), discovery_period=0.02,
-                                                  drain_timeout=5.0), context=graph.context)
+        recorder = create_recorder(RecorderParams(bag=str(tmp_path / "bag"), discovery_period=0.02, **params),
+                                   context=graph.context)
         graph.executor.add_node(recorder)
         graph.wait_for_recorder()
-        for _ in range(200):
+        for _ in range(ticks):
             graph.publish_tick()
             graph.executor.spin_once(timeout_sec=0.001)
+        yield graph, recorder
+        recorder.destroy_node()
+    finally:
+        graph.close()
+
+
+def test_recorder_in_one_process_closes_on_done_once_every_count_arrived(tmp_path):
+    with in_process(tmp_path, 200, drain_timeout=5.0) as (graph, recorder):
         # The final status announces 5 more messages per topic than published so far: they are in
         # flight; the recorder must wait for them, then close by itself.
         graph.diagnostics.publish(_status({t: n + 5 for t, n in graph.published.items()}))
         graph.spin_until(lambda: False, 0.1)
-        assert not recorder.closed
+        assert not recorder.finished
         for _ in range(5):
             graph.publish_tick()
-        assert graph.spin_until(lambda: recorder.closed, 5.0)
+        assert graph.spin_until(lambda: recorder.finished, 5.0)
         graph.publish_tick()  # after the close: ignored, not an error
         graph.spin_until(lambda: False, 0.05)
-        recorder.destroy_node()
-    finally:
-        graph.close()
     _check_bag(tmp_path / "bag", {t: 205 for t in TOPICS})
 
 
 def test_recorder_closes_after_drain_timeout_when_counts_never_arrive(tmp_path):
-    graph = Graph(_domain())
-    try:
-        recorder = create_recorder(RecorderParams(bag=str(tmp_path / "bag"), discovery_period=0.02,
-                                                  drain_timeout=0.3, compression="zstd"),
-                                   context=graph.context)
-        graph.executor.add_node(recorder)
-        graph.wait_for_recorder()
-        for _ in range(50):
-            graph.publish_tick()
-            graph.executor.spin_once(timeout_sec=0.001)
+    with in_process(tmp_path, 50, drain_timeout=0.3, compression="zstd") as (graph, recorder):
         graph.diagnostics.publish(_status({"/quad/odom": 60}, status="aborted"))
         start = time.monotonic()
-        assert graph.spin_until(lambda: recorder.closed, 5.0)
+        assert graph.spin_until(lambda: recorder.finished, 5.0)
         assert time.monotonic() - start >= 0.3
-        recorder.destroy_node()
-    finally:
-        graph.close()
     _check_bag(tmp_path / "bag", {t: 50 for t in TOPICS})
     assert BagReader(tmp_path / "bag").compressions == {"zstd"}
+
+
+def test_interrupted_recorder_closes_once_the_queue_is_quiet(tmp_path):
+    with in_process(tmp_path, 30, quiet_period=0.2, drain_timeout=5.0) as (graph, recorder):
+        recorder.interrupt("launcher stopping")
+        for _ in range(10):  # still arriving after the interrupt: recorded
+            graph.publish_tick()
+        start = time.monotonic()
+        assert graph.spin_until(lambda: recorder.finished, 5.0)
+        assert 0.2 <= time.monotonic() - start < 2.0
+    _check_bag(tmp_path / "bag", {t: 40 for t in TOPICS}, diagnostics=0)
+
+
+def test_recorder_refuses_to_overwrite_a_bag(tmp_path):
+    BagWriter(tmp_path / "bag").close()
+    graph = Graph(_domain())
+    try:
+        with pytest.raises(ConfigError, match=r"^recorder: .*bag_0.mcap exists already"):
+            create_recorder(RecorderParams(bag=str(tmp_path / "bag")), context=graph.context)
+    finally:
+        graph.close()
 
 
 def _start_recorder(bag: Path, domain: int, *ros_args: str) -> subprocess.Popen:
@@ -267,8 +285,8 @@ def test_recorder_process_stopped_by_a_signal_keeps_everything_it_received(tmp_p
         if recorder.poll() is None:
             recorder.kill()
     out = recorder.communicate()[0]
-    assert recorder.returncode == 0, out
-    assert f"signal {signal.Signals(signum).name}" in out
+    assert recorder.returncode == 128 + signum, out  # the runner's convention for a stop by signal
+    assert f"closed (signal {signal.Signals(signum).name})" in out
     counts = BagReader(tmp_path / "bag", strict=True).counts()
     assert all(counts[t] >= before[t] for t in TOPICS), (counts, before)
     # No message after the signal is missing in the middle: every topic is a gap-free prefix.

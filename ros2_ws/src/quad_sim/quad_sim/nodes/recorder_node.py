@@ -8,9 +8,11 @@ time (node clock: wall time, or sim time under ``use_sim_time``) as both log and
 hash go into the bag as ``ros2 bag record`` writes them.
 
 The bag closes when the simulator's final status arrives on ``/diagnostics`` (once every topic
-holds the counts it reports, or after ``drain_timeout``), on SIGINT and on SIGTERM (after taking the
-messages already queued). Alone: ``python -m quad_sim.nodes.recorder_node --ros-args -p bag:=DIR``;
-in one process with other nodes: :func:`create_recorder`, spin, ``node.close()`` when done.
+holds the counts it reports, or after ``drain_timeout``), and after :meth:`RecorderNode.interrupt`
+(SIGINT, SIGTERM: once the queued messages are taken). The node follows the runner protocol of
+quad_msgs_py.nodes.runner (``finished``, ``exit_code``, ``interrupt``). Alone:
+``python -m quad_sim.nodes.recorder_node --ros-args -p bag:=DIR``; in one process with other nodes:
+:func:`create_recorder`, then spin until ``finished``.
 """
 from __future__ import annotations
 
@@ -20,33 +22,25 @@ import sys
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ.setdefault("ROS_DISTRO", "jazzy")
 
-import importlib  # noqa: E402
-import signal  # noqa: E402
 import time  # noqa: E402
-import typing  # noqa: E402
-from dataclasses import fields  # noqa: E402
 from typing import Any, Callable  # noqa: E402
 
-import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from rclpy.clock import Clock, ClockType  # noqa: E402
-from rclpy.exceptions import ParameterUninitializedException  # noqa: E402
-from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
-from quad_msgs_py.parameters import ParameterError, flatten, from_flat  # noqa: E402
+from quad_msgs_py.nodes.parameters import declare_parameters  # noqa: E402
+from quad_msgs_py.nodes.runner import run_node  # noqa: E402
+from quad_msgs_py.parameters import ConfigError, flatten  # noqa: E402
+from quad_msgs_py.topics import DIAGNOSTICS, RECORDER, message_class  # noqa: E402
 from quad_sim.bag_reader import BagError  # noqa: E402
 from quad_sim.bag_writer import BagWriter  # noqa: E402
 from quad_sim.recorder_params import (RECORDER_QOS, FinalStatus, QosProfile, RecorderParams,  # noqa: E402
                                       default_bag_name, final_status, qos_yaml, request_for)
 
-NODE_NAME = "recorder"
-STATUS_TOPIC = "/diagnostics"
-_EMPTY_ARRAY_TYPES = {str: Parameter.Type.STRING_ARRAY, float: Parameter.Type.DOUBLE_ARRAY,
-                      int: Parameter.Type.INTEGER_ARRAY, bool: Parameter.Type.BOOL_ARRAY}
+DRAIN_PERIOD = 0.01  # how often a closing recorder checks whether it may close [s]
 
 
 def to_rclpy(profile: QosProfile) -> QoSProfile:
@@ -66,57 +60,35 @@ def from_rclpy(qos: QoSProfile) -> QosProfile:
                       avoid_ros_namespace_conventions=qos.avoid_ros_namespace_conventions)
 
 
-def message_class(type_name: str) -> type:
-    """The Python message class of ``pkg/msg/Type``."""
-    package, namespace, name = type_name.split("/")
-    return getattr(importlib.import_module(f"{package}.{namespace}"), name)
-
-
-def declare_params(node: Node, defaults: RecorderParams) -> RecorderParams:
-    """Declare the recorder's parameters (defaults from ``defaults``) and read them back, validated."""
-    hints = typing.get_type_hints(RecorderParams)
-    flat = flatten(defaults)
-    values: dict[str, Any] = {}
-    for f in fields(RecorderParams):
-        default = flat[f.name]
-        if default == []:
-            node.declare_parameter(f.name, _EMPTY_ARRAY_TYPES[typing.get_args(hints[f.name])[0]])
-        else:
-            node.declare_parameter(f.name, default)
-        try:
-            values[f.name] = node.get_parameter(f.name).value
-        except ParameterUninitializedException:
-            values[f.name] = default
-    return from_flat(RecorderParams, values, node.get_name())
-
-
 class RecorderNode(Node):
-    """Records the graph into ``params.bag``; ``closed`` once the bag is complete on disk."""
+    """Records the graph into ``bag_path``; ``finished`` once the bag is complete on disk."""
 
-    def __init__(self, params: RecorderParams | None = None, **node_kwargs: Any) -> None:
-        super().__init__(NODE_NAME, **node_kwargs)
-        self.params = declare_params(self, params or RecorderParams())
+    def __init__(self, **node_kwargs: Any) -> None:
+        super().__init__(RECORDER, **node_kwargs)
+        (self.params,) = declare_parameters(self, [RecorderParams])
         self.bag_path = self.params.bag or default_bag_name()
-        self.writer = BagWriter(self.bag_path, self.params.compression, self.params.chunk_size)
+        try:
+            self.writer = BagWriter(self.bag_path, self.params.compression, self.params.chunk_size)
+        except BagError as exc:
+            raise ConfigError(f"{RECORDER}: {exc}") from None
         if self.get_parameter("use_sim_time").value:
             clock = self.get_clock()
             self._now: Callable[[], int] = lambda: clock.now().nanoseconds
         else:
             self._now = time.time_ns
+        self.finished = False
+        self.exit_code = 0
         self._recorded: dict[str, Any] = {}
         self._final: FinalStatus | None = None
-        self._drain_deadline = 0.0
+        self._stop_reason = ""
         self._drain_timer = None
-        self._closed = False
+        self._drain_deadline = self._last_change = 0.0
+        self._seen = 0
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_subscription(DiagnosticArray, STATUS_TOPIC, self._on_status, to_rclpy(RECORDER_QOS))
+        self.create_subscription(DiagnosticArray, DIAGNOSTICS.name, self._on_status, to_rclpy(RECORDER_QOS))
         self._poll_timer = self.create_timer(self.params.discovery_period, self.discover, clock=self._steady)
         self.discover()
         self.get_logger().info(f"recording into {self.bag_path}")
-
-    @property
-    def closed(self) -> bool:
-        return self._closed
 
     @property
     def counts(self) -> dict[str, int]:
@@ -125,7 +97,7 @@ class RecorderNode(Node):
 
     def discover(self) -> None:
         """Subscribe to every selected topic that has appeared in the graph since the last poll."""
-        if self._closed:
+        if self.finished:
             return
         for topic, types in self.get_topic_names_and_types():
             if topic in self._recorded or not self.params.selects(topic):
@@ -149,38 +121,58 @@ class RecorderNode(Node):
         now = self._now
 
         def on_message(data: bytes) -> None:
-            if not self._closed:
+            if not self.finished:
                 stamp = now()
                 write(topic, data, stamp, stamp)
         return on_message
 
     def _on_status(self, msg: DiagnosticArray) -> None:
-        if self._final is not None or self._closed:
+        if self._final is not None or self.finished:
             return
         found = final_status(((s.name, {kv.key: kv.value for kv in s.values}) for s in msg.status), self.params)
-        if found is None:
-            return
-        self._final = found
-        self._drain_deadline = time.monotonic() + self.params.drain_timeout
-        self._drain_timer = self.create_timer(0.01, self._drain, clock=self._steady)
+        if found is not None:
+            self._final = found
+            self._start_draining(f"simulator status '{found.status}'")
+
+    def interrupt(self, reason: str) -> None:
+        """Stop recording: take the messages still queued (until none came for ``quiet_period``, or
+        the published counts of a final status arrived; at most ``drain_timeout``), then close."""
+        if not self.finished and self._drain_timer is None:
+            self._start_draining(reason)
+
+    def _start_draining(self, reason: str) -> None:
+        self._stop_reason = reason
+        now = time.monotonic()
+        if self._drain_timer is None:
+            self._drain_deadline = now + self.params.drain_timeout
+            self._drain_timer = self.create_timer(DRAIN_PERIOD, self._drain, clock=self._steady)
+        self._seen, self._last_change = sum(self.writer.counts.values()), now
         self._drain()
 
     def _drain(self) -> None:
-        """After the final status: close once every topic holds its published count (or on timeout)."""
-        assert self._final is not None
-        missing = self._final.missing(self.writer.counts)
-        if missing and time.monotonic() < self._drain_deadline:
+        now = time.monotonic()
+        counts = self.writer.counts
+        total = sum(counts.values())
+        if total != self._seen:
+            self._seen, self._last_change = total, now
+        if self._final is not None:
+            missing = self._final.missing(counts)
+            ready = not missing
+        else:
+            missing = {}
+            ready = now - self._last_change >= self.params.quiet_period
+        if not ready and now < self._drain_deadline:
             return
         if missing:
             self.get_logger().error(f"closing with messages missing after {self.params.drain_timeout} s: "
                                     + ", ".join(f"{t}: {n}" for t, n in sorted(missing.items())))
-        self.close(f"simulator status '{self._final.status}'")
+        self.close(self._stop_reason)
 
     def close(self, reason: str = "closed") -> None:
         """Finish the bag (summary, metadata.yaml); idempotent. Later messages are ignored."""
-        if self._closed:
+        if self.finished:
             return
-        self._closed = True
+        self.finished = True
         for timer in (self._poll_timer, self._drain_timer):
             if timer is not None:
                 timer.cancel()
@@ -189,50 +181,25 @@ class RecorderNode(Node):
         self.get_logger().info(f"bag {self.bag_path} closed ({reason}): {sum(counts.values())} messages "
                                f"on {len(counts)} topics")
 
+    def destroy_node(self) -> None:
+        self.close("node destroyed")
+        super().destroy_node()
+
 
 def create_recorder(params: RecorderParams | None = None, **node_kwargs: Any) -> RecorderNode:
-    """A recorder node, not spinning: add it to an executor (rclpy must be initialised)."""
-    return RecorderNode(params, **node_kwargs)
-
-
-def drain(node: RecorderNode, executor: Any) -> None:
-    """Keep taking queued messages until none came for ``quiet_period`` (at most ``drain_timeout``)."""
-    start = last = time.monotonic()
-    seen = sum(node.counts.values())
-    while (time.monotonic() - last < node.params.quiet_period
-           and time.monotonic() - start < node.params.drain_timeout):
-        executor.spin_once(timeout_sec=0.01)
-        now_seen = sum(node.counts.values())
-        if now_seen != seen:
-            seen, last = now_seen, time.monotonic()
+    """A recorder node, not spinning (rclpy must be initialised). ``params`` fields that differ from
+    the defaults become parameter overrides (they win over ``-p`` and params files, as rclpy's
+    ``parameter_overrides`` do)."""
+    if params is not None:
+        defaults = flatten(RecorderParams())
+        overrides = [Parameter(k, value=v) for k, v in flatten(params).items() if v != defaults[k]]
+        node_kwargs["parameter_overrides"] = overrides + list(node_kwargs.get("parameter_overrides", []))
+    return RecorderNode(**node_kwargs)
 
 
 def main(args: list[str] | None = None) -> int:
     """Run the recorder alone until the final status, SIGINT or SIGTERM; the bag is always closed."""
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    stop: list[int] = []
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda number, frame: stop.append(number))
-    try:
-        node = create_recorder()
-    except (ParameterError, BagError) as exc:
-        print(f"{NODE_NAME}: {exc}", file=sys.stderr)
-        rclpy.try_shutdown()
-        return 2
-    executor = EventsExecutor()
-    executor.add_node(node)
-    try:
-        while not node.closed and not stop:
-            executor.spin_once(timeout_sec=0.05)
-        if not node.closed:
-            drain(node, executor)
-            node.close(f"signal {signal.Signals(stop[0]).name}")
-    finally:
-        node.close("shutdown")
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.try_shutdown()
-    return 0
+    return run_node(create_recorder, RECORDER, args)
 
 
 if __name__ == "__main__":
