@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from quad_mrac.mrac_design import baseline_gains, double_integrator, lyapunov_p
-from quad_mrac.mrac_law import (ADAPT_THETA, NN_INPUTS_WITH_CONTROL, MracLaw, MracSetup, adapt_gains,
-                                error_projection, linear_baseline)
+from quad_mrac.mrac_law import (ADAPT_THETA, NN_INPUTS_WITH_CONTROL, MracSetup, adapt_gains,
+                                error_projection, linear_baseline, mrac_step, mrac_workspace)
 from quad_mrac.neural_network import adapt, hidden_layer, initial_weights, output_layer
 from quad_mrac.position_controller_template import (AdaptiveBaselineParams, NeuralNetworkParams,
                                                     ReferenceModelParams)
@@ -104,20 +104,23 @@ def test_error_projection_and_baseline():
 
 
 def _law(nn=True, case2=None):
-    return MracLaw(MracSetup(3, 1e-3, ReferenceModelParams(), 1.0,
-                             NeuralNetworkParams() if nn else None, NN_INPUTS_WITH_CONTROL, case2))
+    return mrac_workspace(MracSetup(3, 1e-3, ReferenceModelParams(), 1.0,
+                                    NeuralNetworkParams() if nn else None, NN_INPUTS_WITH_CONTROL, case2))
+
+
+def _step(ws):
+    mrac_step(ws.buf, ws.layout)
 
 
 def test_nn_integrates_a_constant_error_the_right_way():
     """Z below x_ref (e_z < 0): W adapts so that Delta_hat_z falls and u_z = u_base - Delta_hat rises."""
-    law = _law()
-    ws = law.ws
+    ws = _law()
     ws["x_p"][:] = 0.0
-    law.step()  # x_ref(0) = x_p(0)
+    _step(ws)  # x_ref(0) = x_p(0)
     u0 = ws["u"][2]
     for _ in range(200):
         ws["x_ref"][4:6] = (0.5, 0.0)  # hold the reference-model altitude above the vehicle
-        law.step()
+        _step(ws)
     assert ws["delta"][2] < 0.0 and ws["u"][2] > u0
     assert ws["norms"][0] > 0.0
 
@@ -125,13 +128,12 @@ def test_nn_integrates_a_constant_error_the_right_way():
 def test_zero_initial_weights_keep_every_hidden_unit_identical():
     """With V(0) = 0 (the article) all hidden units get the same update forever: the NN acts as
     one hidden unit. This is a property of (21), reported in docs/reproduction.md."""
-    law = _law()
-    ws = law.ws
+    ws = _law()
     rng = np.random.default_rng(5)
     for _ in range(300):
         ws["x_p"][:] = rng.normal(size=6)
         ws["x_nn"][1:] = rng.normal(size=12)
-        law.step()
+        _step(ws)
     v, w = ws["v"], ws["w"]
     assert np.abs(v).max() > 0
     np.testing.assert_allclose(v, v[:, :1].repeat(v.shape[1], axis=1), rtol=1e-12, atol=0)
@@ -149,9 +151,10 @@ def test_initial_weights():
 
 @pytest.mark.parametrize("initial,expected_nonzero", [("zero", False), ("baseline", True)])
 def test_case2_initial_gains(initial, expected_nonzero):
-    law = _law(case2=AdaptiveBaselineParams(initial_gains=initial))
-    theta = law.ws["theta"]
+    ws = _law(case2=AdaptiveBaselineParams(initial_gains=initial))
+    theta = ws["theta"]
     assert theta.any() == expected_nonzero
     if expected_nonzero:
-        np.testing.assert_allclose(theta.T, np.hstack([law.k_x, law.k_r]))
-    assert law.ws["gains"][ADAPT_THETA] == 1.0
+        np.testing.assert_allclose(theta.T, np.hstack([np.kron(np.eye(3), [[-25.0, -11.0]]),
+                                                       25.0 * np.eye(3)]), atol=1e-12)
+    assert ws["gains"][ADAPT_THETA] == 1.0

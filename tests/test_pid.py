@@ -37,13 +37,13 @@ def test_target_ahead_pitches_nose_down_and_target_left_rolls_right_side_up(yaw)
     d = 0.5
     ahead = (d * math.cos(yaw), d * math.sin(yaw), 1.0)
     pid.update(hover_state(yaw), reference(ahead))
-    assert pid.attitude[S.ATT_PITCH] == pytest.approx(KP * d)
-    assert pid.attitude[S.ATT_ROLL] == pytest.approx(0.0, abs=1e-15)
+    assert pid.ws["attitude"][S.ATT_PITCH] == pytest.approx(KP * d)
+    assert pid.ws["attitude"][S.ATT_ROLL] == pytest.approx(0.0, abs=1e-15)
     left = (-d * math.sin(yaw), d * math.cos(yaw), 1.0)
     pid.update(hover_state(yaw), reference(left))
-    assert pid.attitude[S.ATT_ROLL] == pytest.approx(-KP * d)
-    assert pid.attitude[S.ATT_PITCH] == pytest.approx(0.0, abs=1e-15)
-    assert pid.attitude[S.ATT_YAW] == 0.5
+    assert pid.ws["attitude"][S.ATT_ROLL] == pytest.approx(-KP * d)
+    assert pid.ws["attitude"][S.ATT_PITCH] == pytest.approx(0.0, abs=1e-15)
+    assert pid.ws["attitude"][S.ATT_YAW] == 0.5
 
 
 def test_u_points_toward_the_target_in_the_world_for_any_yaw():
@@ -62,34 +62,34 @@ def test_u_points_toward_the_target_in_the_world_for_any_yaw():
 def test_velocity_along_the_heading_is_damped(yaw):
     pid = PidPositionController(P)
     pid.update(hover_state(yaw, body_velocity=(0.8, 0.0, 0.0)), reference((0.0, 0.0, 1.0)))
-    assert pid.attitude[S.ATT_PITCH] == pytest.approx(-KD * 0.8)
-    np.testing.assert_allclose(pid.velocity, [0.8 * math.cos(yaw), 0.8 * math.sin(yaw), 0.0], atol=1e-15)
+    assert pid.ws["attitude"][S.ATT_PITCH] == pytest.approx(-KD * 0.8)
+    np.testing.assert_allclose(pid.ws["velocity"], [0.8 * math.cos(yaw), 0.8 * math.sin(yaw), 0.0], atol=1e-15)
     pid.update(hover_state(yaw, body_velocity=(0.0, 0.8, 0.0)), reference((0.0, 0.0, 1.0)))
-    assert pid.attitude[S.ATT_ROLL] == pytest.approx(KD * 0.8)  # drifting left -> roll right side down
+    assert pid.ws["attitude"][S.ATT_ROLL] == pytest.approx(KD * 0.8)  # drifting left -> roll right side down
 
 
 def test_altitude_loop_signs_and_hand_values():
     pid = PidPositionController(P)
     u = pid.update(hover_state(position=(0.0, 0.0, 0.9)), reference((0.0, 0.0, 1.0)))
-    assert pid.attitude[S.ATT_THRUST] == pytest.approx(KPZ * 0.1 + WEIGHT)
+    assert pid.ws["attitude"][S.ATT_THRUST] == pytest.approx(KPZ * 0.1 + WEIGHT)
     np.testing.assert_allclose(u, [0.0, 0.0, (KPZ * 0.1 + WEIGHT) / P.nominal_mass], atol=1e-12)
     pid.update(hover_state(position=(0.0, 0.0, 1.2)), reference((0.0, 0.0, 1.0)))
-    assert pid.attitude[S.ATT_THRUST] == pytest.approx(WEIGHT - KPZ * 0.2)
+    assert pid.ws["attitude"][S.ATT_THRUST] == pytest.approx(WEIGHT - KPZ * 0.2)
     # climbing at 0.5 m/s, measured through R V^b of a pitched vehicle
     pitch = 0.3
     body = (-0.5 * math.sin(pitch), 0.0, 0.5 * math.cos(pitch))  # world velocity (0, 0, 0.5)
     pid.update(hover_state(pitch=pitch, body_velocity=body), reference((0.0, 0.0, 1.0)))
-    assert pid.attitude[S.ATT_THRUST] == pytest.approx(WEIGHT - KDZ * 0.5)
+    assert pid.ws["attitude"][S.ATT_THRUST] == pytest.approx(WEIGHT - KDZ * 0.5)
 
 
 def test_saturations():
     pid = PidPositionController(P)
     pid.update(hover_state(0.7), reference((10.0 * math.cos(0.7), 10.0 * math.sin(0.7), 1.0)))
-    assert pid.attitude[S.ATT_PITCH] == pytest.approx(KP * 3.0)  # error saturated at 3 m
+    assert pid.ws["attitude"][S.ATT_PITCH] == pytest.approx(KP * 3.0)  # error saturated at 3 m
     pid.update(hover_state(), reference((0.0, 0.0, 10.0)))
-    assert pid.attitude[S.ATT_THRUST] == 1.20204
+    assert pid.ws["attitude"][S.ATT_THRUST] == 1.20204
     u = pid.update(hover_state(), reference((0.0, 0.0, -10.0)))
-    assert pid.attitude[S.ATT_THRUST] == 0.0
+    assert pid.ws["attitude"][S.ATT_THRUST] == 0.0
     np.testing.assert_array_equal(u, 0.0)
 
 
@@ -106,15 +106,15 @@ def test_converter_gives_back_the_pid_attitude_command(gravity_ff):
         r = reference(rng.uniform(-1, 1, 3) * [1, 1, 0.1] + [0, 0, 1], rng.uniform(-1, 1))
         u = pid.update(x, r).copy()
         if gravity_ff:
-            assert u[2] == pytest.approx(pid.attitude[S.ATT_THRUST] / P.nominal_mass
-                                         * math.cos(pid.attitude[0]) * math.cos(pid.attitude[1]) - 9.81)
-        np.testing.assert_allclose(conv.convert(u, yaw, r[S.REF_YAW]), pid.attitude, rtol=0, atol=1e-12)
+            assert u[2] == pytest.approx(pid.ws["attitude"][S.ATT_THRUST] / P.nominal_mass
+                                         * math.cos(pid.ws["attitude"][0]) * math.cos(pid.ws["attitude"][1]) - 9.81)
+        np.testing.assert_allclose(conv.convert(u, yaw, r[S.REF_YAW]), pid.ws["attitude"], rtol=0, atol=1e-12)
 
 
 def test_a_pid_thrust_below_the_converter_floor_becomes_the_upright_floor_thrust():
     pid = PidPositionController(P)
     u = pid.update(hover_state(position=(0.0, 0.0, 1.75)), reference((0.0, 0.0, 1.0)))
-    assert 0.0 < pid.attitude[S.ATT_THRUST] < P.nominal_mass * FlatnessParams().min_vertical_accel
+    assert 0.0 < pid.ws["attitude"][S.ATT_THRUST] < P.nominal_mass * FlatnessParams().min_vertical_accel
     att = FlatnessConverter(FlatnessParams(nominal_mass=P.nominal_mass)).convert(u, 0.0, 0.5)
     np.testing.assert_allclose(att, [0.0, 0.0, 0.5, P.nominal_mass * FlatnessParams().min_vertical_accel])
 
@@ -122,10 +122,10 @@ def test_a_pid_thrust_below_the_converter_floor_becomes_the_upright_floor_thrust
 def test_pid_law_is_a_pure_function_of_its_inputs():
     pid = PidPositionController(P)
     x, r = hover_state(0.4, (0.1, 0.2, 0.8), (0.3, -0.1, 0.2)), reference((0.5, -0.5, 1.1))
-    first = pid.pid_acceleration(x, r).copy()
+    first = pid.update(x, r).copy()
     pid.update(hover_state(), reference((3.0, 3.0, 3.0)))
-    np.testing.assert_array_equal(pid.pid_acceleration(x, r), first)
-    assert pid.update(x, r) is pid.pid_acceleration(x, r)
+    np.testing.assert_array_equal(pid.update(x, r), first)
+    assert pid.update(x, r) is pid.update(x, r)
 
 
 # --- attitude ----------------------------------------------------------------------------------
@@ -146,7 +146,7 @@ def test_torque_sign_and_value_per_axis():
     x[S.BODY_RATES] = 1.0, -2.0, 0.5
     np.testing.assert_allclose(ctrl.update(x, np.zeros(4)),
                                [-AP.kd_roll * 1.0, AP.kd_pitch * 2.0, -AP.kd_yaw * 0.5], atol=1e-18)
-    assert ctrl.telemetry().torque is ctrl.torque
+    assert ctrl.telemetry().torque is ctrl.ws["out"]
 
 
 def test_integrator_is_forward_euler_with_leak():
@@ -159,16 +159,16 @@ def test_integrator_is_forward_euler_with_leak():
     assert tau[0] == pytest.approx(AP.kp_roll * e + AP.ki_roll * s, rel=1e-12)
     assert tau[1] == pytest.approx(-(AP.kp_pitch * e + AP.ki_pitch * s), rel=1e-12)
     assert tau[2] == pytest.approx(AP.kp_yaw * 0.2, rel=1e-12)  # yaw: no integral action
-    before = ctrl.integral[0]
+    before = ctrl.ws["integral"][0]
     ctrl.update(np.zeros(S.SIZE), np.array([0.0, 0.0, 0.0, 0.6]))
-    assert ctrl.integral[0] == pytest.approx(before * (1.0 - ctrl.dt * leak), rel=1e-12)
+    assert ctrl.ws["integral"][0] == pytest.approx(before * (1.0 - ctrl.dt * leak), rel=1e-12)
 
 
 def test_integrator_clamps_at_the_limit():
     ctrl = attitude_pid(integrator_limit=0.01)
     for _ in range(2000):
         tau = ctrl.update(np.zeros(S.SIZE), np.array([0.5, -0.5, 0.0, 0.6]))
-    np.testing.assert_allclose(ctrl.integral[:2], [0.01, -0.01], rtol=0, atol=0)
+    np.testing.assert_allclose(ctrl.ws["integral"][:2], [0.01, -0.01], rtol=0, atol=0)
     assert tau[0] == pytest.approx(AP.kp_roll * 0.5 + AP.ki_roll * 0.01)
 
 

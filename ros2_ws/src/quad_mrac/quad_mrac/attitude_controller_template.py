@@ -9,10 +9,11 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Callable, ClassVar
 
 import numpy as np
 
+from quad_msgs_py.jit import Workspace
 from quad_msgs_py.parameters import spec
 from quad_mrac.position_controller_template import NeuralNetworkParams, ReferenceModelParams
 from quad_sim.vehicle_params import RotorParams
@@ -64,27 +65,39 @@ class AttitudeControllerParams:
 
 @dataclass
 class AttitudeTelemetry:
-    """What an attitude controller exposes per tick (views of its internal arrays)."""
+    """What an attitude controller exposes per tick (views of its workspace)."""
     torque: np.ndarray  # commanded body torques tau_roll, tau_pitch, tau_yaw (FLU) [N m]
     x_ref: np.ndarray  # reference-model state (6): roll, droll, pitch, dpitch, yaw, dyaw; zeros for pid
     delta_hat: np.ndarray  # NN output (3) [rad/s^2]; zeros for pid
 
 
 class AttitudeController(ABC):
-    """An attitude control law: measured state and attitude command in, body torques out."""
+    """An attitude control law: measured state and attitude command in, body torques out.
+
+    A subclass sets ``mode`` and implements :meth:`build`; the rest is shared.
+    """
 
     mode: ClassVar[str]
 
     def __init__(self, params: AttitudeControllerParams) -> None:
         self.params = params
         self.dt = 1.0 / params.attitude_rate  # controller step [s]
+        self.kernel, self.ws = self.build()
+        ws = self.ws
+        self._telemetry = AttitudeTelemetry(torque=ws["out"], x_ref=ws["x_ref"], delta_hat=ws["delta"])
 
     @abstractmethod
+    def build(self) -> tuple[Callable, Workspace]:
+        """The step kernel ``kernel(state, command, buf, layout)`` and its workspace (made with
+        quad_mrac.controller_workspace, so the torques land in its OUT field).
+
+        state: 12-vector (quad_sim.state); command: (roll_d, pitch_d, yaw_d, T)."""
+
     def update(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
-        """One step. state: 12-vector (quad_sim.state); command: (roll_d, pitch_d, yaw_d, T).
+        """One step: the body torques (3,) [N m] (a view)."""
+        self.kernel(state, command, self.ws.buf, self.ws.layout)
+        return self.ws["out"]
 
-        Returns the body torques (3,) [N m] (a view, valid until the next call)."""
-
-    @abstractmethod
     def telemetry(self) -> AttitudeTelemetry:
-        """Diagnostics of the last step."""
+        """Diagnostics of the last step (views, updated in place by every step)."""
+        return self._telemetry

@@ -1,9 +1,10 @@
-"""The offline lockstep: the node graph's core objects, called in the graph's order, without ROS.
+"""The offline lockstep: the node graph's kernels, called in the graph's order, without ROS.
 
 Tick k (docs/architecture.md): odometry of x_k -> reference r_k -> (position ticks) u_k and the
 attitude command -> torques -> motor command -> integrate [t_k, t_k+1). Every value crosses the same
 representation it has on the wire (attitudes through the quaternion), so the graph and this loop
-give the same numbers.
+give the same numbers. The loop itself is one numba kernel that receives each role's step kernel
+and workspace (the objects the nodes use), so a tick costs no Python dispatch at all.
 """
 from __future__ import annotations
 
@@ -14,27 +15,82 @@ from typing import Callable
 import numpy as np
 
 from quad_msgs_py.frames import yaw_through_quaternion
-from quad_msgs_py.jit import kernel
+from numba import njit, types
+
+from quad_msgs_py.jit import (CONTROLLER_SIGNATURE, F64, F64_2D, LAYOUT, TRAJECTORY_SIGNATURE,
+                              view1)
 from quad_mrac.attitude_controllers import make_attitude_controller
-from quad_mrac.flatness import FlatnessConverter
+from quad_mrac.controller_workspace import DELTA, NORMS, OUT, THETA, X_REF
+from quad_mrac.flatness import FlatnessConverter, convert_attitude
 from quad_mrac.metrics import TimeSeries
-from quad_mrac.motor_mixer import MotorMixer
+from quad_mrac.motor_mixer import MotorMixer, motor_command
 from quad_mrac.position_controllers import make_position_controller
 from quad_mrac.run_config import RunConfig
 from quad_mrac.trajectories import make_trajectory
 from quad_sim import state as S
-from quad_sim.simulator import Simulator
+from quad_sim.simulator import FINE, Simulator, plant_tick
 
 ProgressCallback = Callable[[int, int, float], None]  # (ticks done, n_ticks, wall s since tick 0)
 
 
-@kernel
-def record(rows: tuple, sources: tuple, k: int) -> None:
-    """rows[i][k, :] = sources[i] for every logged signal (one call per tick)."""
-    for i in range(len(rows)):
-        row, src = rows[i], sources[i]
-        for j in range(src.shape[0]):
-            row[k, j] = src[j]
+_CONTROLLER = types.FunctionType(CONTROLLER_SIGNATURE)
+_TRAJECTORY = types.FunctionType(TRAJECTORY_SIGNATURE)
+_LOG_FIELDS = ("t", "state", "reference", "u", "delta_hat", "x_ref", "nn_norms", "theta",
+               "attitude_cmd", "rotor_speeds", "rotor_thrusts", "accel_true", "mass", "inertia",
+               "attitude_torque", "attitude_x_ref", "attitude_delta_hat")
+_SIGNATURE = types.UniTuple(types.int64, 2)(
+    types.int64, types.int64, types.int64, types.float64,  # k0, k1, decimation, dt
+    _TRAJECTORY, F64,  # trajectory kernel, coefficients
+    _CONTROLLER, F64, LAYOUT,  # position controller kernel, workspace
+    F64,  # flatness coefficients
+    _CONTROLLER, F64, LAYOUT,  # attitude controller kernel, workspace
+    F64_2D, F64, F64, F64, F64,  # mixer inverse, coefficients, wrench, thrusts, speeds
+    F64, F64, F64, F64, F64_2D, types.int64, types.int64, F64_2D, F64,  # plant (see Simulator)
+    F64, F64, types.UniTuple(F64_2D, len(_LOG_FIELDS)))  # reference, attitude command, log
+
+
+@njit(_SIGNATURE, cache=True, nogil=True)
+def lockstep(k0, k1, decimation, dt, trajectory, traj_c, position, pos_buf, pos_lay, conv_c,
+             attitude, att_buf, att_lay, mix_inv, mix_c, wrench, thrusts, speeds, odom, sim_state,
+             sim_model, masses, inertias, method, substeps, scratch, sim_out, ref, command, log):
+    """Ticks k0 .. k1 - 1 (or until divergence); returns (next tick, plant_tick's cause).
+
+    log: 2-D views, one row per tick, in the order of _LOG_FIELDS."""
+    (l_t, l_state, l_ref, l_u, l_delta, l_xref, l_norms, l_theta, l_cmd, l_speeds, l_thrusts,
+     l_accel, l_mass, l_inertia, l_att_torque, l_att_xref, l_att_delta) = log
+    u, torque = view1(pos_buf, pos_lay, OUT), view1(att_buf, att_lay, OUT)
+    theta = view1(pos_buf, pos_lay, THETA)
+    for k in range(k0, k1):
+        t = k * dt
+        trajectory(t, traj_c, ref)
+        ref[S.REF_YAW] = yaw_through_quaternion(ref[S.REF_YAW])
+        l_t[k, 0] = t
+        l_state[k, :] = odom  # the odometry of x_k, before the step
+        if k % decimation == 0:
+            position(odom, ref, pos_buf, pos_lay)
+            convert_attitude(u, odom[S.YAW], ref[S.REF_YAW], conv_c, command)
+        attitude(odom, command, att_buf, att_lay)
+        motor_command(command[S.ATT_THRUST], torque, mix_inv, mix_c, wrench, thrusts, speeds)
+        cause = plant_tick(speeds, sim_state, sim_model, masses[k], inertias[k], method, substeps,
+                           scratch, sim_out)
+        l_ref[k, :] = ref
+        l_u[k, :] = u
+        l_delta[k, :] = view1(pos_buf, pos_lay, DELTA)
+        l_xref[k, :] = view1(pos_buf, pos_lay, X_REF)
+        l_norms[k, :] = view1(pos_buf, pos_lay, NORMS)
+        l_theta[k, :] = theta
+        l_cmd[k, :] = command
+        l_speeds[k, :] = speeds
+        l_thrusts[k, :] = thrusts
+        l_accel[k, :] = sim_out[4:7]
+        l_mass[k, 0] = masses[k]
+        l_inertia[k, :] = inertias[k]
+        l_att_torque[k, :] = torque
+        l_att_xref[k, :] = view1(att_buf, att_lay, X_REF)
+        l_att_delta[k, :] = view1(att_buf, att_lay, DELTA)
+        if cause != FINE:
+            return k + 1, cause
+    return k1, FINE
 
 
 @dataclass
@@ -58,43 +114,28 @@ class ClosedLoop:
         self.attitude = make_attitude_controller(cfg.attitude_controller)
         self.mixer = MotorMixer(cfg.attitude_controller.rotor)
 
-    def run(self, progress: ProgressCallback | None = None, progress_every: int = 1000) -> RunResult:
+    def run(self, progress: ProgressCallback | None = None, chunk: int = 1000) -> RunResult:
         """Run to the end (or divergence) and return the recorded series."""
-        sim, traj, pos, conv, att, mixer = (self.simulator, self.trajectory, self.position,
-                                            self.converter, self.attitude, self.mixer)
-        n, decimation, dt = sim.n_ticks, self.cfg.decimation, sim.tick_dt
-        pos_tel, att_tel = pos.telemetry(), att.telemetry()
-        series = TimeSeries.allocate(n, pos_tel.theta.size)
-        odom, ref = sim.measured, np.zeros(S.REF_SIZE)
-        u, command = np.zeros(3), np.zeros(S.ATT_SIZE)
-        rows = (series.reference, series.u, series.delta_hat, series.x_ref,
-                series.nn_norms, series.attitude_cmd, series.rotor_speeds, series.rotor_thrusts,
-                series.accel_true, series.inertia, series.attitude_torque, series.attitude_x_ref,
-                series.attitude_delta_hat, series.theta)
-        sources = (ref, u, pos_tel.delta_hat, pos_tel.x_ref, pos_tel.norms, command,
-                   mixer.speeds, mixer.thrusts, sim.accel_true, sim.inertia, att_tel.torque,
-                   att_tel.x_ref, att_tel.delta_hat, pos_tel.theta)
+        sim, traj, pos, att, mixer = (self.simulator, self.trajectory, self.position,
+                                      self.attitude, self.mixer)
+        n = sim.n_ticks
+        series = TimeSeries.allocate(n, pos.ws["theta"].size)
+        log = tuple(getattr(series, name).reshape(n, -1) for name in _LOG_FIELDS)
+        ref, command = np.zeros(S.REF_SIZE), np.zeros(S.ATT_SIZE)
+        args = (self.cfg.decimation, sim.tick_dt, traj.kernel, traj.coefficients,
+                pos.kernel, pos.ws.buf, pos.ws.layout, self.converter.coefficients,
+                att.kernel, att.ws.buf, att.ws.layout, mixer.inverse, mixer.coefficients,
+                mixer.wrench, mixer.thrusts, mixer.speeds, sim.measured, sim.state, sim.model,
+                sim.mass_by_tick, sim.inertia_by_tick, sim.method, sim.substeps, sim.scratch,
+                sim.out, ref, command, log)
+        k, cause = 0, FINE
         start = first = time.perf_counter()
-        k = 0
-        while k < n:
-            t = k * dt
-            traj.sample(t, ref)
-            ref[S.REF_YAW] = yaw_through_quaternion(ref[S.REF_YAW])
-            if k % decimation == 0:
-                u[:] = pos.update(odom, ref)
-                command[:] = conv.convert(u, odom[S.YAW], ref[S.REF_YAW])
-            mixer.mix(command[S.ATT_THRUST], att.update(odom, command))
-            series.t[k] = t
-            series.state[k] = odom  # before the step: the odometry of x_k
-            sim.step(mixer.speeds)
-            record(rows, sources, k)
-            series.mass[k] = sim.mass
-            k += 1
-            if k == 1:
+        while k < n and cause == FINE:
+            k, cause = lockstep(k, 1 if k == 0 else min(n, k + chunk), *args)
+            if k == 1:  # tick 0 alone: it pays numba's start-up (cache loading)
                 first = time.perf_counter()
-            if progress is not None and k % progress_every == 0:
+            if progress is not None:
                 progress(k, n, time.perf_counter() - first)
-            if sim.status != "running":
-                break
         end = time.perf_counter()
+        sim.advanced(k, cause)
         return RunResult(series.truncated(k), sim.status, sim.reason, end - first, first - start)

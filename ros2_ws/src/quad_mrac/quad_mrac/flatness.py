@@ -77,17 +77,27 @@ def acceleration_from_attitude(roll: float, pitch: float, yaw: float, thrust: fl
     out[2] = e[8] * a - (gravity if gravity_ff else 0.0)
 
 
+MASS, GRAVITY_FF, GRAVITY, MIN_VERTICAL, MAX_TILT = range(5)  # FlatnessConverter.coefficients
+
+
+@kernel
+def convert_attitude(u: np.ndarray, yaw: float, yaw_d: float, c: np.ndarray, out: np.ndarray) -> None:
+    """attitude_from_acceleration with the parameters packed in ``c`` (FlatnessConverter.coefficients)."""
+    attitude_from_acceleration(u, yaw, yaw_d, c[MASS], c[GRAVITY_FF] != 0.0, c[GRAVITY], c[MIN_VERTICAL],
+                               c[MAX_TILT], out)
+
+
 class FlatnessConverter:
     """The converter of Figure 2 with its parameters bound; allocation-free per call."""
 
     def __init__(self, params: FlatnessParams) -> None:
         self.params = params
-        self._args = (params.nominal_mass, params.gravity_feedforward, params.gravity,
-                      params.min_vertical_accel, params.max_tilt)
+        self.coefficients = np.array([params.nominal_mass, params.gravity_feedforward, params.gravity,
+                                      params.min_vertical_accel, params.max_tilt], dtype=float)
         self._out = np.zeros(ATT_SIZE)
 
     def convert(self, u: np.ndarray, yaw: float, yaw_d: float) -> np.ndarray:
         """(roll_d, pitch_d, yaw_d, T) [rad, rad, rad, N] from u (3,) [m/s^2] and the measured yaw
         [rad] (a view, valid until the next call)."""
-        attitude_from_acceleration(u, yaw, yaw_d, *self._args, self._out)
+        convert_attitude(u, yaw, yaw_d, self.coefficients, self._out)
         return self._out

@@ -7,25 +7,34 @@ from __future__ import annotations
 
 import numpy as np
 
+from quad_msgs_py.jit import kernel
 from quad_sim.rotor import mixer_inverse, rotor_speeds_from_wrench, thrust_limits
 from quad_sim.vehicle_params import RotorParams
+
+THRUST_COEFFICIENT, THRUST_MIN, THRUST_MAX = range(3)  # MotorMixer.coefficients
+
+
+@kernel
+def motor_command(thrust: float, torque: np.ndarray, inverse: np.ndarray, c: np.ndarray,
+                  wrench: np.ndarray, thrusts: np.ndarray, speeds: np.ndarray) -> None:
+    """wrench = (T, tau) -> clamped rotor thrusts [N] and speeds [rad/s] (quad_sim.rotor)."""
+    wrench[0] = thrust
+    wrench[1:4] = torque
+    rotor_speeds_from_wrench(wrench, inverse, c[THRUST_COEFFICIENT], c[THRUST_MIN], c[THRUST_MAX],
+                             thrusts, speeds)
 
 
 class MotorMixer:
     """``mix`` fills ``speeds`` [rad/s] and ``thrusts`` [N] (4,) in place; allocation-free."""
 
     def __init__(self, rotor: RotorParams) -> None:
-        self._inverse = mixer_inverse(rotor)
-        self._b = rotor.thrust_coefficient
-        self._t_min, self._t_max = thrust_limits(rotor)
+        self.inverse = mixer_inverse(rotor)
+        self.coefficients = np.array([rotor.thrust_coefficient, *thrust_limits(rotor)])
         self.wrench = np.zeros(4)
         self.speeds = np.zeros(4)
         self.thrusts = np.zeros(4)
 
     def mix(self, thrust: float, torque: np.ndarray) -> None:
         """Motor command for collective thrust [N] and body torques (3,) [N m]."""
-        w = self.wrench
-        w[0] = thrust
-        w[1:4] = torque
-        rotor_speeds_from_wrench(w, self._inverse, self._b, self._t_min, self._t_max,
-                                 self.thrusts, self.speeds)
+        motor_command(thrust, torque, self.inverse, self.coefficients, self.wrench, self.thrusts,
+                      self.speeds)

@@ -12,20 +12,23 @@ from dataclasses import dataclass
 import numpy as np
 
 from quad_msgs_py.jit import Workspace, kernel, view1, view2
+from quad_mrac.controller_workspace import (DELTA, E_REF, N_SHARED, NORMS, THETA, X_REF,
+                                            controller_workspace)
 from quad_mrac.mrac_design import baseline_gains, double_integrator, lyapunov_p
 from quad_mrac.neural_network import adapt, hidden_layer, initial_weights, output_layer
 from quad_mrac.position_controller_template import (AdaptiveBaselineParams, NeuralNetworkParams,
                                                     ReferenceModelParams)
 from quad_mrac.reference_model import linear_step, reference_model_matrices
 
-# Workspace fields, in declaration order (the kernels address them by these indices).
-(X_P, R, X_REF, A_REF, B_REF, P, B_SGN, THETA, V, W, X_NN, Z, S, DS, G, E, EPB, SCRATCH, GAINS,
- U_BASE, DELTA, U, NORMS) = range(23)
+# MRAC fields after the shared head (quad_mrac.controller_workspace), in declaration order.
+(X_P, R, A_REF, B_REF, P, B_SGN, V, W, X_NN, Z, S, DS, G, EPB, SCRATCH, GAINS, U_BASE,
+ U) = range(N_SHARED, N_SHARED + 18)
+N_MRAC_FIELDS = N_SHARED + 18  # a law with extra fields (PID + NN, attitude) adds them from here
 NN_INPUTS_WITH_CONTROL = 12  # N1 of Case I: u_x, u_y, u_z, roll, pitch, yaw, u, v, w, p, q, r
 NN_INPUTS_WITHOUT_CONTROL = 9  # N1 of Case II
 # GAINS entries (flags are 0.0 / 1.0)
 DT, GAMMA_V, GAMMA_W, SIGMA_V, SIGMA_W, GAMMA_THETA, SIGMA_THETA, USE_NN, ADAPT_THETA, \
-    EXTERNAL_BASELINE, STARTED = range(11)
+    EXTERNAL_BASELINE, STARTED, NN_SEES_CONTROL = range(12)
 
 
 @kernel
@@ -73,7 +76,7 @@ def adapt_gains(theta: np.ndarray, x_p: np.ndarray, r: np.ndarray, epb: np.ndarr
 
 @kernel
 def mrac_step(buf: np.ndarray, lay: np.ndarray) -> None:
-    """The whole step of the module docstring on a MracLaw workspace; X_P, R and X_NN (entries
+    """The whole step of the module docstring on a mrac_workspace; X_P, R and X_NN (entries
     1..) must already hold this step's inputs (and U_BASE with an external baseline).
     x_ref(0) is the first measured x_p."""
     x_p, r, x_ref = view1(buf, lay, X_P), view1(buf, lay, R), view1(buf, lay, X_REF)
@@ -83,7 +86,7 @@ def mrac_step(buf: np.ndarray, lay: np.ndarray) -> None:
         gains[STARTED] = 1.0
     theta, epb = view2(buf, lay, THETA), view1(buf, lay, EPB)
     u_base, delta, u = view1(buf, lay, U_BASE), view1(buf, lay, DELTA), view1(buf, lay, U)
-    error_projection(x_p, x_ref, view2(buf, lay, P), view2(buf, lay, B_SGN), view1(buf, lay, E), epb)
+    error_projection(x_p, x_ref, view2(buf, lay, P), view2(buf, lay, B_SGN), view1(buf, lay, E_REF), epb)
     if gains[EXTERNAL_BASELINE] == 0.0:
         linear_baseline(theta, x_p, r, u_base)
     if gains[USE_NN] != 0.0:
@@ -117,59 +120,52 @@ class MracSetup:
     external_baseline: bool = False  # True: u_base comes from another law (PID + NN)
 
 
-class MracLaw:
-    """State and design matrices of one MRAC loop in one Workspace; ``ws[name]`` are views."""
-
-    def __init__(self, setup: MracSetup) -> None:
-        n = setup.axes
-        rm = setup.reference_model
-        a_ref, b_ref = reference_model_matrices(rm.omega_n, rm.damping, n)
-        a_p, b_p = double_integrator(n)  # Case I's B_p = Case II's B_sgn = I (x) [0 1]'
-        self.k_x, self.k_r = baseline_gains(a_p, b_p, a_ref, b_ref)
-        p = lyapunov_p(a_ref, setup.lyapunov_q * np.eye(2 * n))
-        fixed = np.hstack([self.k_x, self.k_r]).T
-        c2 = setup.case2
-        theta0 = np.zeros_like(fixed) if c2 is not None and c2.initial_gains == "zero" else fixed
-        nnp = setup.nn or NeuralNetworkParams(hidden=1)
-        v0, w0 = initial_weights(setup.n_nn_inputs, n, nnp)
-        x_nn0 = np.zeros(setup.n_nn_inputs + 1)
-        x_nn0[0] = 1.0  # b1
-        c2p = c2 or AdaptiveBaselineParams()
-        sigma_theta = -c2p.sigma_theta if c2p.leakage_sign == "printed" else c2p.sigma_theta
-        gains = np.array([setup.dt, nnp.gamma_v, nnp.gamma_w, nnp.sigma_v, nnp.sigma_w,
-                          c2p.gamma_theta, sigma_theta, setup.nn is not None, c2 is not None,
-                          setup.external_baseline, 0.0], dtype=float)
-        h = nnp.hidden
-        ws = Workspace()
-        for name, shape, value in (
-                ("x_p", (2 * n,), None), ("r", (n,), None), ("x_ref", (2 * n,), None),
-                ("a_ref", a_ref.shape, a_ref), ("b_ref", b_ref.shape, b_ref), ("p", p.shape, p),
-                ("b_sgn", b_p.shape, b_p), ("theta", theta0.shape, theta0), ("v", v0.shape, v0),
-                ("w", w0.shape, w0), ("x_nn", x_nn0.shape, x_nn0), ("z", (h,), None),
-                ("s", (h + 1,), None), ("ds", (h,), None), ("g", (h,), None), ("e", (2 * n,), None),
-                ("epb", (n,), None), ("scratch", (2 * n,), None), ("gains", gains.shape, gains),
-                ("u_base", (n,), None), ("delta", (n,), None), ("u", (n,), None),
-                ("norms", (2,), None)):
-            ws.add(name, shape, value)
-        self.ws = ws.build()
-
-    def step(self) -> np.ndarray:
-        """u of (11) for this step (a view), from the inputs already in the workspace."""
-        mrac_step(self.ws.buf, self.ws.layout)
-        return self.ws["u"]
+def mrac_workspace(setup: MracSetup, extra: tuple = ()) -> Workspace:
+    """A built controller workspace: the shared head, the MRAC fields (design matrices computed by
+    (12), (17) and the Lyapunov equation), then ``extra`` (name, shape, value) fields."""
+    n = setup.axes
+    rm = setup.reference_model
+    a_ref, b_ref = reference_model_matrices(rm.omega_n, rm.damping, n)
+    a_p, b_p = double_integrator(n)  # Case I's B_p = Case II's B_sgn = I (x) [0 1]'
+    k_x, k_r = baseline_gains(a_p, b_p, a_ref, b_ref)
+    p = lyapunov_p(a_ref, setup.lyapunov_q * np.eye(2 * n))
+    fixed = np.hstack([k_x, k_r]).T  # theta = [k_x k_r]'
+    c2 = setup.case2
+    theta0 = np.zeros_like(fixed) if c2 is not None and c2.initial_gains == "zero" else fixed
+    nnp = setup.nn or NeuralNetworkParams(hidden=1)
+    v0, w0 = initial_weights(setup.n_nn_inputs, n, nnp)
+    x_nn0 = np.zeros(setup.n_nn_inputs + 1)
+    x_nn0[0] = 1.0  # b1
+    c2p = c2 or AdaptiveBaselineParams()
+    sigma_theta = -c2p.sigma_theta if c2p.leakage_sign == "printed" else c2p.sigma_theta
+    gains = np.array([setup.dt, nnp.gamma_v, nnp.gamma_w, nnp.sigma_v, nnp.sigma_w,
+                      c2p.gamma_theta, sigma_theta, setup.nn is not None, c2 is not None,
+                      setup.external_baseline, 0.0,
+                      setup.n_nn_inputs == NN_INPUTS_WITH_CONTROL], dtype=float)
+    h = nnp.hidden
+    ws = controller_workspace(theta0 if c2 is not None else fixed)
+    for name, shape, value in (
+            ("x_p", (2 * n,), None), ("r", (n,), None), ("a_ref", a_ref.shape, a_ref),
+            ("b_ref", b_ref.shape, b_ref), ("p", p.shape, p), ("b_sgn", b_p.shape, b_p),
+            ("v", v0.shape, v0), ("w", w0.shape, w0), ("x_nn", x_nn0.shape, x_nn0),
+            ("z", (h,), None), ("s", (h + 1,), None), ("ds", (h,), None), ("g", (h,), None),
+            ("epb", (n,), None), ("scratch", (2 * n,), None), ("gains", gains.shape, gains),
+            ("u_base", (n,), None), ("u", (n,), None), *extra):
+        ws.add(name, shape, value)
+    return ws.build()
 
 
 @kernel
-def nn_inputs(state: np.ndarray, previous_control: np.ndarray, include_control: bool,
-              x_nn: np.ndarray) -> None:
+def nn_inputs(state: np.ndarray, buf: np.ndarray, lay: np.ndarray) -> None:
     """x_nn = [b1, (u_x, u_y, u_z), roll, pitch, yaw, u, v, w, p, q, r] (section 3.2.2).
 
     Case I (12 inputs) includes the control signal; it is the previous step's, which breaks the
     algebraic loop u -> Delta_hat -> u. Case II (9 inputs) leaves it out."""
+    x_nn, previous = view1(buf, lay, X_NN), view1(buf, lay, U)
     i = 1
-    if include_control:
-        for k in range(previous_control.shape[0]):
-            x_nn[i] = previous_control[k]
+    if view1(buf, lay, GAINS)[NN_SEES_CONTROL] != 0.0:
+        for k in range(previous.shape[0]):
+            x_nn[i] = previous[k]
             i += 1
     for k in range(3, 12):
         x_nn[i] = state[k]

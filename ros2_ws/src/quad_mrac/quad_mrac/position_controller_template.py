@@ -7,10 +7,11 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Callable, ClassVar
 
 import numpy as np
 
+from quad_msgs_py.jit import Workspace
 from quad_msgs_py.parameters import ParameterError, spec
 
 POSITION_MODES = ("baseline", "case1", "case2", "pid", "pid_nn")
@@ -90,7 +91,7 @@ class PositionControllerParams:
 
 @dataclass
 class PositionTelemetry:
-    """What a position controller exposes per tick (views of its internal arrays)."""
+    """What a position controller exposes per tick (views of its workspace)."""
     delta_hat: np.ndarray  # Delta_hat of eq (13), world frame [m/s^2]; zeros without NN
     x_ref: np.ndarray  # reference-model state (6): X, dX, Y, dY, Z, dZ [m, m/s]; zeros without one
     e_ref: np.ndarray  # x_p - x_ref [m, m/s]
@@ -99,22 +100,34 @@ class PositionTelemetry:
 
 
 class PositionController(ABC):
-    """A position control law: measured state and reference in, u = (u_x, u_y, u_z) of eq (11) out."""
+    """A position control law: measured state and reference in, u = (u_x, u_y, u_z) of eq (11) out.
+
+    A subclass sets ``mode`` and implements :meth:`build`; the rest is shared.
+    """
 
     mode: ClassVar[str]
 
     def __init__(self, params: PositionControllerParams) -> None:
         self.params = params
         self.dt = 1.0 / params.position_rate  # controller step [s]
+        self.kernel, self.ws = self.build()
+        ws = self.ws
+        self._telemetry = PositionTelemetry(delta_hat=ws["delta"], x_ref=ws["x_ref"], e_ref=ws["e_ref"],
+                                            norms=ws["norms"], theta=ws["theta"].reshape(-1))
 
     @abstractmethod
-    def update(self, state: np.ndarray, reference: np.ndarray) -> np.ndarray:
-        """One control step at the position rate.
+    def build(self) -> tuple[Callable, Workspace]:
+        """The step kernel ``kernel(state, reference, buf, layout)`` and its workspace (made with
+        quad_mrac.controller_workspace, so u lands in its OUT field).
 
-        state: the 12-vector of quad_sim.state (measured odometry); reference: the 10-vector of
-        quad_sim.state (REF_*). Returns u (3,) [m/s^2], world frame (a view, valid until the next call).
+        state: the 12-vector of quad_sim.state (measured odometry); reference: the 10-vector (REF_*).
         """
 
-    @abstractmethod
+    def update(self, state: np.ndarray, reference: np.ndarray) -> np.ndarray:
+        """One control step at the position rate: u (3,) [m/s^2], world frame (a view)."""
+        self.kernel(state, reference, self.ws.buf, self.ws.layout)
+        return self.ws["out"]
+
     def telemetry(self) -> PositionTelemetry:
-        """Diagnostics of the last step."""
+        """Diagnostics of the last step (views, updated in place by every step)."""
+        return self._telemetry

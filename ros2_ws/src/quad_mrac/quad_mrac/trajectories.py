@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 
-from quad_msgs_py.jit import kernel
+from quad_msgs_py.jit import kernel, trajectory_kernel
 from quad_mrac.trajectory_template import Trajectory, TrajectoryParams
 from quad_sim.state import REF_ACCELERATION, REF_VELOCITY, REF_YAW
 
@@ -77,19 +77,39 @@ def step_reference(t: float, x: float, y: float, z: float, yaw: float, takeoff_t
         out[2] += step_z
 
 
+# Coefficient layouts of the uniform kernels ``kernel(t, c, out)`` the trajectory classes bind.
+EIGHT_A, EIGHT_B, EIGHT_T, EIGHT_CX, EIGHT_CY, EIGHT_Z, EIGHT_YAW, EIGHT_T0, EIGHT_SMOOTH = range(9)
+HOLD_X, HOLD_Y, HOLD_Z, HOLD_YAW, HOLD_T0, HOLD_SMOOTH, STEP_TIME, STEP_X, STEP_Y, STEP_Z = range(10)
+
+
+@trajectory_kernel
+def figure_eight_kernel(t: float, c: np.ndarray, out: np.ndarray) -> None:
+    figure_eight_reference(t, c[EIGHT_A], c[EIGHT_B], c[EIGHT_T], c[EIGHT_CX], c[EIGHT_CY], c[EIGHT_Z],
+                           c[EIGHT_YAW], c[EIGHT_T0], c[EIGHT_SMOOTH] != 0.0, out)
+
+
+@trajectory_kernel
+def hover_kernel(t: float, c: np.ndarray, out: np.ndarray) -> None:
+    takeoff_reference(t, c[HOLD_X], c[HOLD_Y], c[HOLD_Z], c[HOLD_YAW], c[HOLD_T0],
+                      c[HOLD_SMOOTH] != 0.0, out)
+
+
+@trajectory_kernel
+def step_kernel(t: float, c: np.ndarray, out: np.ndarray) -> None:
+    step_reference(t, c[HOLD_X], c[HOLD_Y], c[HOLD_Z], c[HOLD_YAW], c[HOLD_T0], c[HOLD_SMOOTH] != 0.0,
+                   c[STEP_TIME], c[STEP_X], c[STEP_Y], c[STEP_Z], out)
+
+
 class FigureEight(Trajectory):
     """The article's flight plan: take-off to takeoff_height, then the figure eight."""
 
     kind = "figure_eight"
 
-    def __init__(self, params: TrajectoryParams) -> None:
-        super().__init__(params)
-        p = params
-        self._args = (p.amplitude_x, p.amplitude_y, p.period, p.centre[0], p.centre[1],
-                      p.takeoff_height, p.yaw, p.takeoff_time, p.takeoff_profile == "smooth")
-
-    def sample(self, t: float, out: np.ndarray) -> None:
-        figure_eight_reference(t, *self._args, out)
+    def build(self):
+        p = self.params
+        return figure_eight_kernel, np.array([p.amplitude_x, p.amplitude_y, p.period, p.centre[0],
+                                              p.centre[1], p.takeoff_height, p.yaw, p.takeoff_time,
+                                              p.takeoff_profile == "smooth"], dtype=float)
 
 
 class Hover(Trajectory):
@@ -97,26 +117,22 @@ class Hover(Trajectory):
 
     kind = "hover"
 
-    def __init__(self, params: TrajectoryParams) -> None:
-        super().__init__(params)
-        p = params
-        self._args = (*p.hover_position, p.yaw, p.takeoff_time, p.takeoff_profile == "smooth")
-
-    def sample(self, t: float, out: np.ndarray) -> None:
-        takeoff_reference(t, *self._args, out)
+    def build(self):
+        p = self.params
+        return hover_kernel, np.array([*p.hover_position, p.yaw, p.takeoff_time,
+                                       p.takeoff_profile == "smooth"], dtype=float)
 
 
-class Step(Hover):
+class Step(Trajectory):
     """Hover at hover_position, then a position step of step_size at step_time."""
 
     kind = "step"
 
-    def __init__(self, params: TrajectoryParams) -> None:
-        super().__init__(params)
-        self._args = (*self._args, params.step_time, *params.step_size)
-
-    def sample(self, t: float, out: np.ndarray) -> None:
-        step_reference(t, *self._args, out)
+    def build(self):
+        p = self.params
+        return step_kernel, np.array([*p.hover_position, p.yaw, p.takeoff_time,
+                                      p.takeoff_profile == "smooth", p.step_time, *p.step_size],
+                                     dtype=float)
 
 
 TRAJECTORIES: dict[str, type[Trajectory]] = {cls.kind: cls for cls in (FigureEight, Hover, Step)}

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import ClassVar
+from typing import Callable, ClassVar
 
 import numpy as np
 
@@ -40,13 +40,19 @@ class TrajectoryParams:
 
 
 class Trajectory(ABC):
-    """A reference r(t); ``sample`` runs at the position rate, so it must not allocate."""
+    """A reference r(t): a subclass sets ``kind`` and implements :meth:`build`."""
 
     kind: ClassVar[str]
 
     def __init__(self, params: TrajectoryParams) -> None:
         self.params = params
+        self.kernel, self.coefficients = self.build()
 
     @abstractmethod
+    def build(self) -> tuple[Callable, np.ndarray]:
+        """The kernel ``kernel(t, coefficients, out)`` writing the reference at time t [s] into
+        ``out`` (10,) (layout quad_sim.state REF_*), and its coefficient array."""
+
     def sample(self, t: float, out: np.ndarray) -> None:
-        """Write the reference at time t [s] into ``out`` (10,), layout quad_sim.state REF_*."""
+        """The reference at time t [s] into ``out`` (10,); allocation-free (runs at the position rate)."""
+        self.kernel(t, self.coefficients, out)

@@ -6,9 +6,20 @@ A 1 kHz lockstep leaves tens of microseconds per tick for all the maths; numpy's
 Strict IEEE semantics (no fastmath) keep the offline runner and the node graph bit-identical.
 """
 import numpy as np
-from numba import njit
+from numba import njit, types
 
 kernel = njit(cache=True, nogil=True)
+
+# Role step kernels have one fixed signature per role, compiled eagerly, so the offline lockstep
+# can take any of them as a first-class function (a typed function pointer): one compiled (and
+# cached) lockstep serves every controller mode, and a new mode needs no change there.
+F64 = types.float64[::1]
+F64_2D = types.float64[:, ::1]
+LAYOUT = types.int64[:, ::1]
+CONTROLLER_SIGNATURE = types.void(F64, F64, F64, LAYOUT)  # (state, input, buf, layout)
+TRAJECTORY_SIGNATURE = types.void(types.float64, F64, F64)  # (t, coefficients, out)
+controller_kernel = njit(CONTROLLER_SIGNATURE, cache=True, nogil=True)
+trajectory_kernel = njit(TRAJECTORY_SIGNATURE, cache=True, nogil=True)
 
 
 class Workspace:

@@ -22,7 +22,7 @@ from quad_sim.scenario import MassSchedule, ScenarioParams
 from quad_sim.vehicle_params import VehicleParams
 
 RUNNING, DONE, DIVERGED = "running", "done", "diverged"
-_FINE, _NOT_FINITE, _TILT, _ALTITUDE = 0, 1, 2, 3
+FINE, _NOT_FINITE, _TILT, _ALTITUDE = 0, 1, 2, 3  # causes returned by plant_tick
 
 
 @dataclass
@@ -91,7 +91,7 @@ def _measured(state: np.ndarray, scratch: np.ndarray, out: np.ndarray) -> None:
 
 
 @kernel
-def _plant_tick(rotor_speeds: np.ndarray, state: np.ndarray, model: np.ndarray, mass: float,
+def plant_tick(rotor_speeds: np.ndarray, state: np.ndarray, model: np.ndarray, mass: float,
                 inertia: np.ndarray, method: int, n_steps: int, scratch: np.ndarray, out: np.ndarray) -> int:
     """One call per tick: rotor speeds -> wrench (out[0:4]); integrate the tick (mean acceleration:
     out[4:7]); the odometry of the new state (out[7:19]); check divergence."""
@@ -112,7 +112,7 @@ def _plant_tick(rotor_speeds: np.ndarray, state: np.ndarray, model: np.ndarray, 
         return _TILT
     if state[2] < model[_MIN_ALTITUDE]:
         return _ALTITUDE
-    return _FINE
+    return FINE
 
 
 class Simulator:
@@ -123,7 +123,9 @@ class Simulator:
     ``measured`` (12, the odometry of ``state``: attitude through the quaternion), and after each
     step: ``wrench`` (T, tau_roll, tau_pitch, tau_yaw) the rotors applied,
     ``accel_true`` (3, mean inertial acceleration over the tick, world) [m/s^2], ``params_changed``,
-    ``status`` (running, done, diverged) and ``reason``.
+    ``status`` (running, done, diverged) and ``reason``. The tick kernel's inputs are public
+    (``model``, ``method``, ``substeps``, ``scratch``, ``out``, ``mass_by_tick``,
+    ``inertia_by_tick``) so the offline lockstep can call :func:`plant_tick` itself.
     """
 
     def __init__(self, params: SimulatorParams) -> None:
@@ -132,45 +134,42 @@ class Simulator:
         rotor = vehicle.rotor
         self.tick_dt = params.tick_dt
         self.n_ticks = round(params.duration * params.attitude_rate)
-        self._substeps = params.substeps
-        self._method = INTEGRATORS[params.integrator]
+        self.substeps = params.substeps
+        self.method = INTEGRATORS[params.integrator]
         speed_min, speed_max = ((rotor.speed_min, rotor.speed_max) if params.rotor_limits
                                 else (0.0, math.inf))
-        self._model = np.empty(_MODEL_SIZE)
-        self._model[_CONSTANTS:_CONSTANTS + N_CONSTANTS] = plant_constants(vehicle)
-        self._model[_MIXER:_MIXER + 16] = mixer_matrix(rotor).ravel()
-        self._model[_SPIN:_SPIN + 4] = rotor.spin
-        self._model[_THRUST_COEFFICIENT] = rotor.thrust_coefficient
-        self._model[_SPEED_MIN] = speed_min
-        self._model[_SPEED_MAX] = speed_max
-        self._model[_DT] = self.tick_dt / self._substeps
-        self._model[_COS_MAX_TILT] = math.cos(math.radians(params.max_tilt_deg))
-        self._model[_MIN_ALTITUDE] = params.min_altitude
-        self._base_mass = vehicle.mass
-        self._base_inertia = np.array(vehicle.inertia, dtype=float)
-        self._schedule = MassSchedule(params.scenario)
-        self._scratch = np.zeros((SCRATCH_ROWS, S.SIZE))
+        self.model = np.empty(_MODEL_SIZE)
+        self.model[_CONSTANTS:_CONSTANTS + N_CONSTANTS] = plant_constants(vehicle)
+        self.model[_MIXER:_MIXER + 16] = mixer_matrix(rotor).ravel()
+        self.model[_SPIN:_SPIN + 4] = rotor.spin
+        self.model[_THRUST_COEFFICIENT] = rotor.thrust_coefficient
+        self.model[_SPEED_MIN] = speed_min
+        self.model[_SPEED_MAX] = speed_max
+        self.model[_DT] = self.tick_dt / self.substeps
+        self.model[_COS_MAX_TILT] = math.cos(math.radians(params.max_tilt_deg))
+        self.model[_MIN_ALTITUDE] = params.min_altitude
+        # The schedule sampled at every t_k once: the tick kernel (and the offline lockstep) read it.
+        scales = np.array([MassSchedule(params.scenario).scales(k * self.tick_dt)
+                           for k in range(self.n_ticks + 1)]).reshape(-1, 2)
+        self.mass_by_tick = vehicle.mass * scales[:, 0]
+        self.inertia_by_tick = np.outer(scales[:, 1], np.array(vehicle.inertia, dtype=float))
+        self.scratch = np.zeros((SCRATCH_ROWS, S.SIZE))
 
         self.k = 0
         self.t = 0.0
         self.state = np.zeros(S.SIZE)
         self.state[S.POSITION] = params.initial_position
         self.state[S.YAW] = params.initial_yaw
-        self.inertia = np.empty(3)
-        self._scales = self._schedule.scales(0.0)
-        self._apply_scales()
-        self._out = np.zeros(7 + S.SIZE)  # the tick kernel's outputs
-        self.wrench = self._out[0:4]
-        self.accel_true = self._out[4:7]
-        self.measured = self._out[7:]
-        _measured(self.state, self._scratch[0, 0:4], self.measured)
+        self.mass = float(self.mass_by_tick[0])
+        self.inertia = self.inertia_by_tick[0].copy()
+        self.out = np.zeros(7 + S.SIZE)  # the tick kernel's outputs
+        self.wrench = self.out[0:4]
+        self.accel_true = self.out[4:7]
+        self.measured = self.out[7:]
+        _measured(self.state, self.scratch[0, 0:4], self.measured)
         self.params_changed = False
         self.status = RUNNING
         self.reason = ""
-
-    def _apply_scales(self) -> None:
-        self.mass = self._base_mass * self._scales[0]
-        self.inertia[:] = self._base_inertia * self._scales[1]
 
     def odometry(self, out: np.ndarray) -> None:
         """The measured 12-state a receiver of /quad/odom decodes, into ``out`` (12,)."""
@@ -180,21 +179,28 @@ class Simulator:
         """Integrate [t_k, t_k+1) with ``rotor_speeds`` (4,) [rad/s] held, then advance k."""
         if self.status != RUNNING:
             raise RuntimeError(f"simulator: step() called with status '{self.status}'")
-        scales = self._schedule.scales(self.t)
-        self.params_changed = scales != self._scales
-        if self.params_changed:
-            self._scales = scales
-            self._apply_scales()
-        cause = _plant_tick(rotor_speeds, self.state, self._model, self.mass, self.inertia, self._method,
-                            self._substeps, self._scratch, self._out)
-        self.k += 1
-        self.t = self.k * self.tick_dt
-        if cause != _FINE:
+        k = self.k
+        cause = plant_tick(rotor_speeds, self.state, self.model, self.mass_by_tick[k],
+                            self.inertia_by_tick[k], self.method, self.substeps, self.scratch, self.out)
+        self.advanced(k + 1, cause)
+
+    def advanced(self, k: int, cause: int) -> None:
+        """Bookkeeping after ticks up to k - 1 were integrated by the tick kernel (here or in the
+        offline lockstep): time, the mass and inertia of tick k - 1, status and reason."""
+        last = k - 1
+        self.params_changed = last > 0 and (self.mass_by_tick[last] != self.mass_by_tick[last - 1]
+                                            or bool(np.any(self.inertia_by_tick[last]
+                                                           != self.inertia_by_tick[last - 1])))
+        self.mass = float(self.mass_by_tick[last])
+        self.inertia[:] = self.inertia_by_tick[last]
+        self.k = k
+        self.t = k * self.tick_dt
+        if cause != FINE:
             self.status = DIVERGED
-            self.reason = f"tick {self.k - 1} (state at t = {self.t:.3f} s): {self._cause_text(cause)}"
-        elif self.k >= self.n_ticks:
+            self.reason = f"tick {last} (state at t = {self.t:.3f} s): {self._cause_text(cause)}"
+        elif k >= self.n_ticks:
             self.status = DONE
-            self.reason = f"reached t_end = {self.t:.3f} s after {self.k} ticks"
+            self.reason = f"reached t_end = {self.t:.3f} s after {k} ticks"
 
     def _cause_text(self, cause: int) -> str:
         s, p = self.state, self.params

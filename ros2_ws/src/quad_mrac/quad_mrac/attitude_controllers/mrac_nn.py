@@ -12,20 +12,22 @@ from typing import ClassVar
 import numpy as np
 
 from quad_msgs_py.frames import wrap_angle
-from quad_msgs_py.jit import kernel, view1
-from quad_mrac.attitude_controller_template import (AttitudeController, AttitudeControllerParams,
-                                                    AttitudeTelemetry)
-from quad_mrac.mrac_law import NN_INPUTS_WITH_CONTROL, R, U, X_NN, X_P, MracLaw, MracSetup, mrac_step
-from quad_mrac.mrac_law import nn_inputs
+from quad_msgs_py.jit import controller_kernel, view1
+from quad_mrac.attitude_controller_template import AttitudeController
+from quad_mrac.controller_workspace import OUT
+from quad_mrac.mrac_law import (N_MRAC_FIELDS, NN_INPUTS_WITH_CONTROL, R, U, X_P, MracSetup,
+                                mrac_step, mrac_workspace, nn_inputs)
 from quad_sim.dynamics import euler_rate_entries
 
 
-@kernel
-def attitude_mrac_step(state: np.ndarray, command: np.ndarray, inertia: np.ndarray,
-                       buf: np.ndarray, lay: np.ndarray, torque: np.ndarray) -> None:
+INERTIA = N_MRAC_FIELDS  # the nominal inertia diagonal, after the MRAC fields
+
+
+@controller_kernel
+def attitude_mrac_step(state: np.ndarray, command: np.ndarray, buf: np.ndarray, lay: np.ndarray) -> None:
     """x_p = (roll, roll_dot, pitch, pitch_dot, yaw, yaw_dot) with xi_dot = J omega^b (3) and the yaw
     taken within pi of its setpoint; r = (roll_d, pitch_d, yaw_d); then the MRAC step and
-    tau = I_bar nu."""
+    tau = I_bar nu into OUT."""
     x_p, r = view1(buf, lay, X_P), view1(buf, lay, R)
     j = euler_rate_entries(state[3], state[4])
     p, q, rr = state[9], state[10], state[11]
@@ -34,9 +36,9 @@ def attitude_mrac_step(state: np.ndarray, command: np.ndarray, inertia: np.ndarr
         x_p[2 * axis] = state[3 + axis]
         x_p[2 * axis + 1] = j[3 * axis] * p + j[3 * axis + 1] * q + j[3 * axis + 2] * rr
     x_p[4] = command[2] + wrap_angle(state[5] - command[2])
-    nn_inputs(state, view1(buf, lay, U), True, view1(buf, lay, X_NN))
+    nn_inputs(state, buf, lay)
     mrac_step(buf, lay)
-    nu = view1(buf, lay, U)
+    nu, inertia, torque = view1(buf, lay, U), view1(buf, lay, INERTIA), view1(buf, lay, OUT)
     for axis in range(3):
         torque[axis] = inertia[axis] * nu[axis]
 
@@ -46,21 +48,10 @@ class MracNnAttitudeController(AttitudeController):
 
     mode: ClassVar[str] = "mrac_nn"
 
-    def __init__(self, params: AttitudeControllerParams) -> None:
-        super().__init__(params)
-        m = params.mrac
-        self.law = MracLaw(MracSetup(axes=3, dt=self.dt, reference_model=m.reference_model,
-                                     lyapunov_q=m.lyapunov_q, nn=m.nn,
-                                     n_nn_inputs=NN_INPUTS_WITH_CONTROL, case2=None))
-        self.inertia = np.array(params.nominal_inertia, dtype=float)
-        self.torque = np.zeros(3)
-        ws = self.law.ws
-        self._telemetry = AttitudeTelemetry(torque=self.torque, x_ref=ws["x_ref"], delta_hat=ws["delta"])
-
-    def update(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
-        ws = self.law.ws
-        attitude_mrac_step(state, command, self.inertia, ws.buf, ws.layout, self.torque)
-        return self.torque
-
-    def telemetry(self) -> AttitudeTelemetry:
-        return self._telemetry
+    def build(self):
+        m = self.params.mrac
+        setup = MracSetup(axes=3, dt=self.dt, reference_model=m.reference_model,
+                          lyapunov_q=m.lyapunov_q, nn=m.nn, n_nn_inputs=NN_INPUTS_WITH_CONTROL,
+                          case2=None)
+        inertia = np.array(self.params.nominal_inertia, dtype=float)
+        return attitude_mrac_step, mrac_workspace(setup, (("inertia", (3,), inertia),))

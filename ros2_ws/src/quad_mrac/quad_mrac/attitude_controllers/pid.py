@@ -14,9 +14,9 @@ from typing import ClassVar
 
 import numpy as np
 
-from quad_msgs_py.jit import kernel
-from quad_mrac.attitude_controller_template import (AttitudeController, AttitudeControllerParams,
-                                                    AttitudeTelemetry)
+from quad_msgs_py.jit import controller_kernel, kernel, view1, view2
+from quad_mrac.controller_workspace import N_SHARED, OUT, controller_workspace
+from quad_mrac.attitude_controller_template import AttitudeController
 from quad_msgs_py.frames import wrap_angle
 from quad_sim.state import EULER, BODY_RATES
 
@@ -35,25 +35,33 @@ def pid_attitude_law(state: np.ndarray, command: np.ndarray, gains: np.ndarray, 
         integral[i] = min(max(integral[i] + dt * (e - leak * integral[i]), -limit), limit)
 
 
+GAINS, INTEGRAL, CONSTANTS = range(N_SHARED, N_SHARED + 3)  # the PID's workspace fields
+LIMIT, LEAK, DT = range(3)  # entries of CONSTANTS
+
+
+@controller_kernel
+def pid_attitude_step(state: np.ndarray, command: np.ndarray, buf: np.ndarray, lay: np.ndarray) -> None:
+    """The PID law on its workspace, torques into OUT."""
+    c = view1(buf, lay, CONSTANTS)
+    pid_attitude_law(state, command, view2(buf, lay, GAINS), c[LIMIT], c[LEAK], c[DT],
+                     view1(buf, lay, INTEGRAL), view1(buf, lay, OUT))
+
+
 class PidAttitudeController(AttitudeController):
-    """ParrotMinidroneHover attitude PID, parameters AttitudeControllerParams.pid."""
+    """ParrotMinidroneHover attitude PID, parameters AttitudeControllerParams.pid.
+
+    Workspace fields: ``gains`` (3 x 3: kp, ki, kd per roll, pitch, yaw), ``integral`` (integrator
+    states of roll, pitch; yaw unused) [rad s]."""
 
     mode: ClassVar[str] = "pid"
 
-    def __init__(self, params: AttitudeControllerParams) -> None:
-        super().__init__(params)
-        p = params.pid
-        self.gains = np.array([[p.kp_roll, p.ki_roll, p.kd_roll],
-                               [p.kp_pitch, p.ki_pitch, p.kd_pitch],
-                               [p.kp_yaw, 0.0, p.kd_yaw]])
-        self.integral = np.zeros(3)  # integrator states of roll, pitch (yaw unused) [rad s]
-        self.torque = np.zeros(3)
-        self._telemetry = AttitudeTelemetry(torque=self.torque, x_ref=np.zeros(6), delta_hat=np.zeros(3))
-
-    def update(self, state: np.ndarray, command: np.ndarray) -> np.ndarray:
-        pid_attitude_law(state, command, self.gains, self.params.pid.integrator_limit,
-                         self.params.pid.integrator_leak, self.dt, self.integral, self.torque)
-        return self.torque
-
-    def telemetry(self) -> AttitudeTelemetry:
-        return self._telemetry
+    def build(self):
+        p = self.params.pid
+        gains = np.array([[p.kp_roll, p.ki_roll, p.kd_roll],
+                          [p.kp_pitch, p.ki_pitch, p.kd_pitch],
+                          [p.kp_yaw, 0.0, p.kd_yaw]])
+        ws = controller_workspace()
+        ws.add("gains", gains.shape, gains)
+        ws.add("integral", (3,))
+        ws.add("constants", (3,), np.array([p.integrator_limit, p.integrator_leak, self.dt]))
+        return pid_attitude_step, ws.build()

@@ -22,10 +22,10 @@ from typing import ClassVar
 
 import numpy as np
 
-from quad_msgs_py.jit import kernel
+from quad_msgs_py.jit import controller_kernel, kernel, view1
+from quad_mrac.controller_workspace import N_SHARED, OUT, controller_workspace
 from quad_mrac.flatness import acceleration_from_attitude
-from quad_mrac.position_controller_template import (PositionController, PositionControllerParams,
-                                                    PositionTelemetry)
+from quad_mrac.position_controller_template import PositionController, PositionControllerParams
 from quad_sim.dynamics import inertial_velocity
 from quad_sim.state import ATT_PITCH, ATT_ROLL, ATT_SIZE, ATT_THRUST, ATT_YAW, REF_YAW, YAW, Z
 
@@ -56,36 +56,38 @@ def pid_position_law(state: np.ndarray, reference: np.ndarray, c: np.ndarray, ve
                                c[NOMINAL_MASS], c[GRAVITY_FF] != 0.0, c[GRAVITY], u)
 
 
+def pid_fields(params: PositionControllerParams) -> tuple:
+    """The PID's workspace fields (name, shape, value): coefficients of pid_position_law, world
+    velocity R V^b [m/s] and the PID's own attitude command (roll_d, pitch_d, yaw_d, T) of the step."""
+    pid = params.pid
+    c = np.zeros(N_COEFFICIENTS)
+    c[[KP_XY, KD_XY, XY_LIMIT, KP_Z, KD_Z]] = pid.kp_xy, pid.kd_xy, pid.xy_error_limit, pid.kp_z, pid.kd_z
+    c[WEIGHT] = pid.mass * params.gravity
+    c[THRUST_LIMIT] = pid.thrust_limit
+    c[NOMINAL_MASS] = params.nominal_mass
+    c[GRAVITY] = params.gravity
+    c[GRAVITY_FF] = float(params.gravity_feedforward)
+    return (("coefficients", c.shape, c), ("velocity", (3,), None), ("attitude", (ATT_SIZE,), None))
+
+
+COEFFICIENTS, VELOCITY, ATTITUDE = range(N_SHARED, N_SHARED + 3)
+
+
+@controller_kernel
+def pid_step(state: np.ndarray, reference: np.ndarray, buf: np.ndarray, lay: np.ndarray) -> None:
+    """The PID law on its workspace, u into OUT."""
+    pid_position_law(state, reference, view1(buf, lay, COEFFICIENTS), view1(buf, lay, VELOCITY),
+                     view1(buf, lay, ATTITUDE), view1(buf, lay, OUT))
+
+
 class PidPositionController(PositionController):
     """ParrotMinidroneHover position + altitude PID, parameters PositionControllerParams.pid
     (params.gravity_feedforward, shared with the converter: u then excludes g)."""
 
     mode: ClassVar[str] = "pid"
 
-    def __init__(self, params: PositionControllerParams) -> None:
-        super().__init__(params)
-        pid = params.pid
-        c = np.zeros(N_COEFFICIENTS)
-        c[[KP_XY, KD_XY, XY_LIMIT, KP_Z, KD_Z]] = pid.kp_xy, pid.kd_xy, pid.xy_error_limit, pid.kp_z, pid.kd_z
-        c[WEIGHT] = pid.mass * params.gravity
-        c[THRUST_LIMIT] = pid.thrust_limit
-        c[NOMINAL_MASS] = params.nominal_mass
-        c[GRAVITY] = params.gravity
-        c[GRAVITY_FF] = float(params.gravity_feedforward)
-        self.coefficients = c
-        self.velocity = np.zeros(3)  # world velocity R V^b of the last step [m/s]
-        self.attitude = np.zeros(ATT_SIZE)  # the PID's (roll_d, pitch_d, yaw_d, T) of the last step
-        self.u = np.zeros(3)
-        self._telemetry = PositionTelemetry(delta_hat=np.zeros(3), x_ref=np.zeros(6), e_ref=np.zeros(6),
-                                            norms=np.zeros(2), theta=np.zeros(0))
-
-    def pid_acceleration(self, state: np.ndarray, reference: np.ndarray) -> np.ndarray:
-        """u_pid (3,) [m/s^2] (a view); touches only this object's buffers (for `pid_nn`)."""
-        pid_position_law(state, reference, self.coefficients, self.velocity, self.attitude, self.u)
-        return self.u
-
-    def update(self, state: np.ndarray, reference: np.ndarray) -> np.ndarray:
-        return self.pid_acceleration(state, reference)
-
-    def telemetry(self) -> PositionTelemetry:
-        return self._telemetry
+    def build(self):
+        ws = controller_workspace()
+        for field in pid_fields(self.params):
+            ws.add(*field)
+        return pid_step, ws.build()

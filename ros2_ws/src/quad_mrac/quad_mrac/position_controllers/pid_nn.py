@@ -9,11 +9,25 @@ from typing import ClassVar
 
 import numpy as np
 
-from quad_mrac.mrac_law import NN_INPUTS_WITH_CONTROL, MracLaw, MracSetup
-from quad_mrac.position_controller_template import (PositionController, PositionControllerParams,
-                                                    PositionTelemetry)
-from quad_mrac.position_controllers.mrac import position_mrac_step
-from quad_mrac.position_controllers.pid import PidPositionController
+from quad_msgs_py.jit import controller_kernel, view1
+from quad_mrac.controller_workspace import OUT
+from quad_mrac.mrac_law import N_MRAC_FIELDS, NN_INPUTS_WITH_CONTROL, U, U_BASE, MracSetup, mrac_step
+from quad_mrac.mrac_law import mrac_workspace
+from quad_mrac.position_controller_template import PositionController
+from quad_mrac.position_controllers.mrac import position_inputs
+from quad_mrac.position_controllers.pid import pid_fields, pid_position_law
+
+COEFFICIENTS, VELOCITY, ATTITUDE = range(N_MRAC_FIELDS, N_MRAC_FIELDS + 3)  # the PID's fields
+
+
+@controller_kernel
+def pid_nn_step(state: np.ndarray, reference: np.ndarray, buf: np.ndarray, lay: np.ndarray) -> None:
+    """u_base = the PID's u, then the MRAC step with the NN, u into OUT."""
+    pid_position_law(state, reference, view1(buf, lay, COEFFICIENTS), view1(buf, lay, VELOCITY),
+                     view1(buf, lay, ATTITUDE), view1(buf, lay, U_BASE))
+    position_inputs(state, reference, buf, lay)
+    mrac_step(buf, lay)
+    view1(buf, lay, OUT)[:] = view1(buf, lay, U)
 
 
 class PidNnPositionController(PositionController):
@@ -21,23 +35,9 @@ class PidNnPositionController(PositionController):
 
     mode: ClassVar[str] = "pid_nn"
 
-    def __init__(self, params: PositionControllerParams) -> None:
-        super().__init__(params)
-        self.pid = PidPositionController(params)
-        self.law = MracLaw(MracSetup(axes=3, dt=self.dt, reference_model=params.reference_model,
-                                     lyapunov_q=params.lyapunov_q, nn=params.nn,
-                                     n_nn_inputs=NN_INPUTS_WITH_CONTROL, case2=None,
-                                     external_baseline=True))
-        ws = self.law.ws
-        self._u_base = ws["u_base"]
-        self._telemetry = PositionTelemetry(delta_hat=ws["delta"], x_ref=ws["x_ref"], e_ref=ws["e"],
-                                            norms=ws["norms"], theta=np.zeros(0))
-
-    def update(self, state: np.ndarray, reference: np.ndarray) -> np.ndarray:
-        ws = self.law.ws
-        self._u_base[:] = self.pid.pid_acceleration(state, reference)
-        position_mrac_step(state, reference, True, ws.buf, ws.layout)
-        return ws["u"]
-
-    def telemetry(self) -> PositionTelemetry:
-        return self._telemetry
+    def build(self):
+        p = self.params
+        setup = MracSetup(axes=3, dt=self.dt, reference_model=p.reference_model,
+                          lyapunov_q=p.lyapunov_q, nn=p.nn, n_nn_inputs=NN_INPUTS_WITH_CONTROL,
+                          case2=None, external_baseline=True)
+        return pid_nn_step, mrac_workspace(setup, pid_fields(p))
