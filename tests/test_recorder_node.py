@@ -32,7 +32,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
 from quad_sim.bag_reader import BagReader  # noqa: E402
-from quad_sim.bag_writer import BagWriter  # noqa: E402
+from quad_sim.bag_writer import BagWriter, recover  # noqa: E402
 from quad_sim.nodes.recorder_node import create_recorder, from_rclpy, to_rclpy  # noqa: E402
 from quad_sim.recorder_params import (PUBLISHER_QOS, RECORDER_QOS, FinalStatus, QosProfile,  # noqa: E402
                                       RecorderParams, default_bag_name, final_status, request_for)
@@ -299,3 +299,27 @@ def test_recorder_process_refuses_a_bad_parameter(tmp_path):
     assert recorder.returncode == 2
     assert "recorder: parameter 'compression' = 'lz4' is invalid; allowed: none | zstd" in out
     assert "Traceback" not in out
+
+
+def test_recorder_process_killed_leaves_its_complete_chunks_recoverable(tmp_path):
+    domain = _domain()
+    recorder = _start_recorder(tmp_path / "bag", domain, "-p", "chunk_size:=4096")
+    graph = Graph(domain)
+    try:
+        graph.wait_for_recorder()
+        for _ in range(300):  # about 100 chunks of 4 KiB
+            graph.publish_tick()
+            graph.executor.spin_once(timeout_sec=0.001)
+        graph.spin_until(lambda: False, 0.5)
+        recorder.kill()
+        recorder.wait(10)
+    finally:
+        graph.close()
+    assert not (tmp_path / "bag" / "metadata.yaml").exists()
+    damaged = BagReader(tmp_path / "bag")
+    assert damaged.truncated
+    kept = damaged.counts()
+    assert sum(kept.values()) > 0.9 * 300 * len(TOPICS)  # at most the chunk being filled is lost
+    result = recover(tmp_path / "bag")
+    assert result.counts == kept
+    _check_bag(tmp_path / "bag", {t: kept[t] for t in TOPICS}, diagnostics=0)
