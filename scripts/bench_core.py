@@ -1,0 +1,81 @@
+#!/usr/bin/env python3
+"""Benchmark of the numpy/numba core (no ROS): prints numbers, asserts nothing.
+
+1. Wall time of the 65 s scenario at 1 kHz through the offline lockstep, per position mode
+   (config/paper_T10.yaml: with the printed 1 s period the MRAC modes diverge after 6 s, see
+   docs/reproduction.md, which would make their timing meaningless).
+2. Microseconds per call of each core step as the nodes call it from Python (one call per message).
+
+    .venv/bin/python scripts/bench_core.py [--config FILE] [--repeat N]
+"""
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+import numpy as np
+
+from quad_mrac.closed_loop import ClosedLoop
+from quad_mrac.experiments import EXPERIMENTS
+from quad_mrac.run_config import load_run_config
+from quad_sim import state as S
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def per_call_us(fn, n: int = 20000) -> float:
+    fn()
+    start = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return (time.perf_counter() - start) / n * 1e6
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", default=str(ROOT / "config" / "paper_T10.yaml"))
+    ap.add_argument("--repeat", type=int, default=3, help="runs per mode; the best is shown")
+    args = ap.parse_args()
+
+    print(f"offline lockstep, {args.config}, best of {args.repeat}")
+    print(f"{'experiment':16s} {'status':9s} {'ticks':>6s} {'wall [s]':>9s} {'us/tick':>8s} {'x real time':>12s}")
+    for name, overrides in EXPERIMENTS.items():
+        cfg = load_run_config(args.config, overrides)
+        best = None
+        for _ in range(args.repeat):
+            result = ClosedLoop(cfg).run()
+            best = result if best is None or result.wall_s < best.wall_s else best
+        ticks = len(best.series.t)
+        sim_s = ticks / cfg.simulator.attitude_rate
+        print(f"{name:16s} {best.status:9s} {ticks:6d} {best.wall_s:9.3f} "
+              f"{best.wall_s / ticks * 1e6:8.2f} {sim_s / best.wall_s:12.1f}")
+
+    print("\nper call from Python (what a node pays per message), case1 / mrac_nn:")
+    loop = ClosedLoop(load_run_config(args.config))
+    loop.run()  # warm every kernel, leave the controllers in a flown state
+    state = loop.simulator.measured.copy()
+    ref, command = np.zeros(S.REF_SIZE), np.array([0.05, -0.05, 0.7, 0.8])
+    loop.trajectory.sample(7.0, ref)
+    u = loop.position.update(state, ref).copy()
+    rotor_speeds = np.full(4, 1900.0)
+
+    def plant() -> None:
+        sim = loop.simulator
+        sim.status, sim.k = "running", 0
+        sim.step(rotor_speeds)
+
+    steps = {
+        "trajectory.sample": lambda: loop.trajectory.sample(7.0, ref),
+        "position.update (case1)": lambda: loop.position.update(state, ref),
+        "converter.convert": lambda: loop.converter.convert(u, state[S.YAW], ref[S.REF_YAW]),
+        "attitude.update (mrac_nn)": lambda: loop.attitude.update(state, command),
+        "mixer.mix": lambda: loop.mixer.mix(0.8, np.zeros(3)),
+        "simulator.step": plant,
+    }
+    for name, fn in steps.items():
+        print(f"  {name:28s} {per_call_us(fn):7.2f} us")
+
+
+if __name__ == "__main__":
+    main()
