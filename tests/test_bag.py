@@ -384,6 +384,17 @@ def test_bad_inputs_give_one_line_bag_errors(bag, tmp_path):
         next(reader.messages(["/nope"]))
 
 
+def test_damaged_chunk_in_a_complete_file_is_a_bag_error(bag, tmp_path):
+    src, _ = bag
+    shutil.copytree(src, tmp_path / "run")
+    chunk = _chunks(src)[3]
+    data = bytearray((src / "run_0.mcap").read_bytes())
+    data[chunk.chunk_start_offset + chunk.chunk_length - 5] ^= 0xFF  # a byte of the chunk's records
+    (tmp_path / "run" / "run_0.mcap").write_bytes(bytes(data))
+    with pytest.raises(BagError, match=f"is damaged: damaged chunk .* at byte {chunk.chunk_start_offset}"):
+        list(BagReader(tmp_path / "run").messages())
+
+
 def test_writer_refuses_misuse(tmp_path):
     writer = BagWriter(tmp_path / "b")
     writer.add_topic("/clock", "rosgraph_msgs/msg/Clock")

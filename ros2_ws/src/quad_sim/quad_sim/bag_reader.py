@@ -149,11 +149,6 @@ class BagReader:
     def ros_distro(self) -> str:
         return str(self._rosbag2.get("ros_distro", ""))
 
-    @property
-    def rosbag2_metadata(self) -> dict[str, Any]:
-        """The last ``rosbag2`` metadata record of the MCAP file (serialized BagMetadata)."""
-        return dict(self._rosbag2)
-
     def require(self, *topics: str) -> None:
         """Raise BagError naming the first of ``topics`` that the bag lacks."""
         known = self.topics
@@ -170,16 +165,19 @@ class BagReader:
             self.require(*topics)
             wanted = {c.id for c in self.channels.values() if c.topic in topics}
         unpack = _MESSAGE.unpack_from
-        for records in self._record_blocks():
-            pos, end = 0, len(records)
-            while pos < end:
-                opcode, length = _RECORD.unpack_from(records, pos)
-                start = pos + 9
-                pos = start + length
-                if opcode == Opcode.MESSAGE:
-                    channel, _, log_time, publish_time = unpack(records, start)
-                    if wanted is None or channel in wanted:
-                        yield RawMessage(names[channel], log_time, publish_time, records[start + 22:pos])
+        try:
+            for records in self._record_blocks():
+                pos, end = 0, len(records)
+                while pos < end:
+                    opcode, length = _RECORD.unpack_from(records, pos)
+                    start = pos + 9
+                    pos = start + length
+                    if opcode == Opcode.MESSAGE:
+                        channel, _, log_time, publish_time = unpack(records, start)
+                        if wanted is None or channel in wanted:
+                            yield RawMessage(names[channel], log_time, publish_time, records[start + 22:pos])
+        except _Truncated as damage:  # inside a file whose summary said it was complete
+            raise BagError(f"{self.mcap_path} is damaged: {damage.why} at byte {damage.pos}") from None
 
     def stacked(self, topic: str) -> Stacked:
         """All messages of a topic as one (n, size) uint8 array, for vectorised field extraction
