@@ -44,7 +44,8 @@ LIBRARY = "quad_sim.bag_writer"
 COMPRESSIONS = ("none", "zstd")
 DEFAULT_CHUNK_SIZE = 768 * 1024  # bytes; libmcap's default chunk size, which rosbag2 keeps
 ZSTD_LEVEL = 1  # ours: fast, the data rate of a run is well under 1 MB/s of wall time
-_MESSAGE_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log, publish
+_pack_message_header = struct.Struct("<BQHIQQ").pack  # opcode, record length, channel, sequence, log, publish
+_OP_MESSAGE = int(Opcode.MESSAGE)
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
 _INDEX_HEADER = struct.Struct("<BQHI")  # opcode, record length, channel, byte length of entries
 _PLAIN = re.compile(r"[A-Za-z0-9_./\-]+")
@@ -152,7 +153,6 @@ class BagWriter:
         self._counts = [0]  # per channel id (index 0 unused)
         self._index: list[list[int]] = [[]]  # per channel id: flat (log_time, offset) of the chunk
         self._chunk = bytearray()
-        self._chunk_start = self._chunk_end = 0
         self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._start = self._end = 0
@@ -205,16 +205,10 @@ class BagWriter:
         except KeyError:
             raise BagError(f"topic {topic} was not added to bag {self.path}") from None
         chunk = self._chunk
-        if not chunk:
-            self._chunk_start = self._chunk_end = log_time_ns
-        elif log_time_ns < self._chunk_start:
-            self._chunk_start = log_time_ns
-        elif log_time_ns > self._chunk_end:
-            self._chunk_end = log_time_ns
         index = self._index[channel_id]
         index.append(log_time_ns)
         index.append(len(chunk))
-        chunk += _MESSAGE_HEADER.pack(Opcode.MESSAGE, _MESSAGE_FIXED + len(data), channel_id, 0,
+        chunk += _pack_message_header(_OP_MESSAGE, _MESSAGE_FIXED + len(data), channel_id, 0,
                                       log_time_ns, publish_time_ns)
         chunk += data
         self._counts[channel_id] += 1
@@ -226,10 +220,12 @@ class BagWriter:
         if not self._chunk:
             return
         data = bytes(self._chunk)
+        times = [t for entries in self._index for t in entries[::2]]
+        start, end = min(times), max(times)
         compression = "zstd" if self._compressor else ""
         compressed = self._compressor.compress(data) if self._compressor else data
         chunk = _record(Chunk(compression=compression, data=compressed,
-                              message_start_time=self._chunk_start, message_end_time=self._chunk_end,
+                              message_start_time=start, message_end_time=end,
                               uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data)))
         chunk_offset = self._pos
         index_offset = chunk_offset + len(chunk)
@@ -250,13 +246,12 @@ class BagWriter:
             entries.clear()
         self._emit(b"".join(parts))
         self._chunk_indexes.append(ChunkIndex(
-            message_start_time=self._chunk_start, message_end_time=self._chunk_end,
+            message_start_time=start, message_end_time=end,
             chunk_start_offset=chunk_offset, chunk_length=len(chunk), message_index_offsets=offsets,
             message_index_length=at - index_offset, compression=compression,
             compressed_size=len(compressed), uncompressed_size=len(data)))
-        if len(self._chunk_indexes) == 1 or self._chunk_start < self._start:
-            self._start = self._chunk_start
-        self._end = max(self._end, self._chunk_end)
+        self._start = start if len(self._chunk_indexes) == 1 else min(self._start, start)
+        self._end = max(self._end, end)
         self._chunk.clear()
 
     @property
