@@ -81,6 +81,9 @@ def test_final_status_is_read_from_the_simulators_status_only():
     assert done.missing({"/quad/odom": 5, "/clock": 3}) == {"/clock": 2}
     assert done.missing({"/quad/odom": 6, "/clock": 5}) == {}
     assert final_status([("simulator", {"status": "aborted"})], params).status == "aborted"
+    excluding = RecorderParams(exclude=("/clock",))
+    assert final_status([("simulator", {"status": "done", "published./quad/odom": "5", "published./clock": "5"})],
+                        excluding).published == {"/quad/odom": 5}
     assert default_bag_name(0.0).startswith("rosbag2_19") and len(default_bag_name()) == len("rosbag2_2025_01_01-00_00_00")
 
 

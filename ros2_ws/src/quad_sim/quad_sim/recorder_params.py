@@ -119,16 +119,15 @@ class FinalStatus:
 
 
 def final_status(statuses: Iterable[tuple[str, Mapping[str, str]]], params: RecorderParams) -> FinalStatus | None:
-    """The final run status among a DiagnosticArray's (name, {key: value}) statuses, or None."""
+    """The final run status among a DiagnosticArray's (name, {key: value}) statuses, or None. Its
+    ``published`` keeps the topics the recorder records (``params.selects``): what the bag must hold."""
     for name, values in statuses:
         if name != params.status_name or values.get(STATUS_KEY) not in params.final_statuses:
             continue
         published = {}
         for key, value in values.items():
-            if key.startswith(PUBLISHED_PREFIX):
-                try:
-                    published[key[len(PUBLISHED_PREFIX):]] = int(value)
-                except ValueError:
-                    continue
+            topic = key[len(PUBLISHED_PREFIX):]
+            if key.startswith(PUBLISHED_PREFIX) and params.selects(topic) and value.isdigit():
+                published[topic] = int(value)
         return FinalStatus(values[STATUS_KEY], published)
     return None
