@@ -33,10 +33,9 @@ from mcap.opcode import Opcode
 from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex,
                           Schema, Statistics, SummaryOffset)
 
-from quad_sim.bag_reader import BagError, BagReader
+from quad_sim.bag_reader import MAGIC, BagError, BagReader
 from quad_sim.bag_schema import MessageDefinition, message_definition, type_hash as installed_type_hash
 
-MAGIC = b"\x89MCAP0\r\n"
 METADATA_FILE = "metadata.yaml"
 METADATA_VERSION = 9  # rosbag2 Jazzy (QoS profiles as a YAML sequence of named policies)
 PROFILE = "ros2"
