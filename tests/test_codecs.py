@@ -89,7 +89,7 @@ def test_reference_layout_and_yaw_through_quaternion(rng):
     q = point.transforms[0].rotation
     assert (q.x, q.y) == (0.0, 0.0) and math.isclose(2 * math.atan2(q.z, q.w), ref[3], abs_tol=1e-12)
     out = np.empty(10)
-    codecs.decode_reference(serialize_message(msg), out, np.empty(3))
+    codecs.decode_reference(serialize_message(msg), out)
     expected = ref.copy()
     expected[3] = yaw_through_quaternion(ref[3])
     assert np.array_equal(out, expected)

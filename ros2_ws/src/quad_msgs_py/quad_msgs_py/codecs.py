@@ -67,8 +67,8 @@ def stamp_of(data: bytes) -> int:
 class Layout:
     """The CDR bytes of one message type whose strings and sequence lengths are fixed.
 
-    Built field by field in declaration order; records where each block of doubles starts.
-    ``check`` verifies that received bytes have this layout (same strings, same counts)."""
+    Built field by field in declaration order; records where each block of doubles starts and
+    which bytes are fixed (strings and counts, not padding), which decoders check."""
 
     def __init__(self, topic: str, type_name: str) -> None:
         self.topic, self.type_name = topic, type_name
@@ -123,22 +123,6 @@ class Layout:
     @property
     def template(self) -> bytes:
         return bytes(self._b)
-
-    def checker(self):
-        template, ranges, size = self.template, list(self._fixed), len(self._b)
-        expected = [template[a:b] for a, b in ranges]
-        topic, type_name = self.topic, self.type_name
-
-        checks = tuple((a, b, e) for (a, b), e in zip(ranges, expected))
-
-        def check(data: bytes) -> None:
-            ok = len(data) >= size
-            for a, b, e in checks:
-                ok = ok and data[a:b] == e
-            if not ok:
-                raise ValueError(f"{topic}: bytes are not the {type_name} layout of quad_msgs_py.codecs "
-                                 f"(frame ids, names or sizes differ)")
-        return check
 
 
 def _stamped(topic: str, type_name: str, frame_id: str) -> Layout:
@@ -343,86 +327,145 @@ def encode_attitude_telemetry(encoder: JointStateEncoder, torque: np.ndarray, x_
 
 
 # ---------------------------------------------------------------- decoding
+@kernel
+def _gather(data: bytes, plan: np.ndarray, scratch: np.ndarray) -> bool:
+    """Check the fixed bytes of a layout and copy its wanted double blocks into ``scratch`` (uint8,
+    8-byte aligned). plan: [size, n_fixed, (position, byte) * n_fixed, n_spans, (offset, length) * n_spans]."""
+    if len(data) < plan[0]:
+        return False
+    n_fixed = plan[1]
+    for i in range(n_fixed):
+        if data[plan[2 + 2 * i]] != plan[3 + 2 * i]:
+            return False
+    at = 2 + 2 * n_fixed
+    n = 0
+    for j in range(plan[at]):
+        off, length = plan[at + 1 + 2 * j], plan[at + 2 + 2 * j]
+        for i in range(length):
+            scratch[n + i] = data[off + i]
+        n += length
+    return True
+
+
+@kernel
+def _decode_doubles(data: bytes, plan: np.ndarray, scratch: np.ndarray, out: np.ndarray) -> bool:
+    if not _gather(data, plan, scratch):
+        return False
+    f = scratch.view(np.float64)
+    for i in range(out.shape[0]):
+        out[i] = f[i]
+    return True
+
+
+@kernel
+def _decode_odometry(data: bytes, plan: np.ndarray, scratch: np.ndarray, state: np.ndarray) -> bool:
+    """pose (7) then twist (6) -> state (12), Euler angles from the quaternion."""
+    if not _gather(data, plan, scratch):
+        return False
+    f = scratch.view(np.float64)
+    state[0] = f[0]
+    state[1] = f[1]
+    state[2] = f[2]
+    euler_from_quaternion(f[3], f[4], f[5], f[6], state[3:6])
+    for i in range(6):
+        state[6 + i] = f[7 + i]
+    return True
+
+
+@kernel
+def _decode_reference(data: bytes, plan: np.ndarray, scratch: np.ndarray, ref: np.ndarray) -> bool:
+    """transform (7), velocity.linear (3), acceleration.linear (3) -> reference (10), yaw_d from the
+    quaternion."""
+    if not _gather(data, plan, scratch):
+        return False
+    f = scratch.view(np.float64)
+    ref[0] = f[0]
+    ref[1] = f[1]
+    ref[2] = f[2]
+    euler = f[13:16]  # scratch beyond the copied blocks
+    euler_from_quaternion(f[3], f[4], f[5], f[6], euler)
+    ref[3] = euler[2]
+    for i in range(6):
+        ref[4 + i] = f[7 + i]
+    return True
+
+
 class Decoder:
-    """Reads the double blocks of one fixed layout from serialized bytes (checked once per message)."""
+    """Reads some double blocks of one fixed layout from serialized bytes, checking the layout's
+    fixed bytes (strings, counts) first; one numba call per message."""
 
-    def __init__(self, layout: Layout) -> None:
+    def __init__(self, layout: Layout, spans: Sequence[tuple[str, int]]) -> None:
+        """spans: (block name, doubles wanted from its start), copied in this order."""
         self.layout = layout
-        self._check = layout.checker()
-        self._blocks = {name: (struct.Struct(f"<{n}d"), off) for name, (off, n) in layout.blocks.items()}
+        fixed = [(i, layout.template[i]) for a, b in layout._fixed for i in range(a, b)]
+        plan = [len(layout.template), len(fixed), *[v for pair in fixed for v in pair], len(spans)]
+        for name, count in spans:
+            off, n = layout.blocks[name]
+            assert count <= n
+            plan += [off, 8 * count]
+        self.plan = np.array(plan, dtype=np.int64)
+        self.scratch = np.zeros(8 * (sum(c for _, c in spans) + 3), dtype=np.uint8)
 
-    def block(self, data: bytes, name: str) -> tuple[float, ...]:
-        fmt, off = self._blocks[name]
-        return fmt.unpack_from(data, off)
-
-    def check(self, data: bytes) -> None:
-        self._check(data)
+    def failed(self) -> ValueError:
+        return ValueError(f"{self.layout.topic}: bytes are not the {self.layout.type_name} layout of "
+                          f"quad_msgs_py.codecs (frame ids, names or sizes differ)")
 
 
-_ODOM = Decoder(odometry_layout())
-_REFERENCE = Decoder(reference_layout())
-_ACCEL = Decoder(accel_layout())
-_VECTOR3 = Decoder(vector3_layout())
-_ATTITUDE_CMD = Decoder(joint_state_layout(ATTITUDE_CMD.name, ATTITUDE_CMD_NAMES, ("position",)))
-_MOTOR_CMD = Decoder(joint_state_layout(MOTOR_CMD.name, ROTOR_NAMES, ("velocity", "effort")))
-_SIM_PARAMS = Decoder(joint_state_layout(SIM_PARAMS.name, SIM_PARAMS_NAMES, ("position",)))
+_ODOM = Decoder(odometry_layout(), [("pose", 7), ("twist", 6)])
+_REFERENCE = Decoder(reference_layout(), [("transform", 7), ("velocity", 3), ("acceleration", 3)])
+_ACCEL = Decoder(accel_layout(), [("accel", 3)])
+_VECTOR3 = Decoder(vector3_layout(), [("vector", 3)])
+_ATTITUDE_CMD = Decoder(joint_state_layout(ATTITUDE_CMD.name, ATTITUDE_CMD_NAMES, ("position",)), [("position", 4)])
+_MOTOR_LAYOUT = joint_state_layout(MOTOR_CMD.name, ROTOR_NAMES, ("velocity", "effort"))
+_MOTOR_SPEEDS = Decoder(_MOTOR_LAYOUT, [("velocity", 4)])
+_MOTOR_THRUSTS = Decoder(_MOTOR_LAYOUT, [("effort", 4)])
+_SIM_PARAMS = Decoder(joint_state_layout(SIM_PARAMS.name, SIM_PARAMS_NAMES, ("position",)), [("position", 4)])
+
+
+def _doubles(decoder: Decoder, data: bytes, out: np.ndarray) -> None:
+    if not _decode_doubles(data, decoder.plan, decoder.scratch, out):
+        raise decoder.failed()
 
 
 def decode_odometry(data: bytes, state: np.ndarray) -> None:
     """/quad/odom bytes -> state (12,); Euler angles from the quaternion (frames.euler_from_quaternion)."""
-    _ODOM.check(data)
-    x, y, z, qx, qy, qz, qw = _ODOM.block(data, "pose")
-    state[0] = x
-    state[1] = y
-    state[2] = z
-    euler_from_quaternion(qx, qy, qz, qw, state[3:6])
-    state[6], state[7], state[8], state[9], state[10], state[11] = _ODOM.block(data, "twist")
+    if not _decode_odometry(data, _ODOM.plan, _ODOM.scratch, state):
+        raise _ODOM.failed()
 
 
-def decode_reference(data: bytes, ref: np.ndarray, euler: np.ndarray) -> None:
-    """/quad/reference bytes -> reference (10,); yaw_d from the quaternion. euler: (3,) scratch."""
-    _REFERENCE.check(data)
-    x, y, z, qx, qy, qz, qw = _REFERENCE.block(data, "transform")
-    ref[0] = x
-    ref[1] = y
-    ref[2] = z
-    euler_from_quaternion(qx, qy, qz, qw, euler)
-    ref[3] = euler[2]
-    ref[4:7] = _REFERENCE.block(data, "velocity")[0:3]
-    ref[7:10] = _REFERENCE.block(data, "acceleration")[0:3]
+def decode_reference(data: bytes, ref: np.ndarray) -> None:
+    """/quad/reference bytes -> reference (10,); yaw_d from the quaternion."""
+    if not _decode_reference(data, _REFERENCE.plan, _REFERENCE.scratch, ref):
+        raise _REFERENCE.failed()
 
 
 def decode_accel(data: bytes, linear: np.ndarray) -> None:
     """AccelStamped bytes (/quad/accel_cmd, /quad/accel_true) -> accel.linear (3,)."""
-    _ACCEL.check(data)
-    linear[:] = _ACCEL.block(data, "accel")[0:3]
+    _doubles(_ACCEL, data, linear)
 
 
 def decode_vector3(data: bytes, vector: np.ndarray) -> None:
     """Vector3Stamped bytes (/quad/mrac/delta_hat) -> vector (3,)."""
-    _VECTOR3.check(data)
-    vector[:] = _VECTOR3.block(data, "vector")
+    _doubles(_VECTOR3, data, vector)
 
 
 def decode_attitude_cmd(data: bytes, command: np.ndarray) -> None:
     """/quad/attitude_cmd bytes -> (roll_d, pitch_d, yaw_d, T)."""
-    _ATTITUDE_CMD.check(data)
-    command[:] = _ATTITUDE_CMD.block(data, "position")
+    _doubles(_ATTITUDE_CMD, data, command)
 
 
 def decode_motor_cmd(data: bytes, speeds: np.ndarray, thrusts: np.ndarray | None = None) -> None:
     """/quad/motor_cmd bytes -> rotor speeds [rad/s] (and thrusts [N])."""
-    _MOTOR_CMD.check(data)
-    speeds[:] = _MOTOR_CMD.block(data, "velocity")
+    _doubles(_MOTOR_SPEEDS, data, speeds)
     if thrusts is not None:
-        thrusts[:] = _MOTOR_CMD.block(data, "effort")
+        _doubles(_MOTOR_THRUSTS, data, thrusts)
 
 
 def decode_sim_params(data: bytes) -> tuple[float, np.ndarray]:
     """/quad/sim/params bytes -> (mass [kg], inertia (3,) [kg m^2])."""
-    _SIM_PARAMS.check(data)
-    mass, jx, jy, jz = _SIM_PARAMS.block(data, "position")
-    return mass, np.array([jx, jy, jz])
+    out = np.empty(4)
+    _doubles(_SIM_PARAMS, data, out)
+    return float(out[0]), out[1:4].copy()
 
 
 def decode_joint_state(data: bytes) -> tuple[list[str], dict[str, np.ndarray]]:
@@ -453,6 +496,68 @@ def decode_joint_state(data: bytes) -> tuple[list[str], dict[str, np.ndarray]]:
         arrays[field] = np.frombuffer(data, dtype="<f8", count=n, offset=off).copy()
         off += 8 * n
     return names, arrays
+
+
+# ---------------------------------------------------------------- many messages at once (bags)
+@kernel
+def _euler_rows(quaternions: np.ndarray, out: np.ndarray) -> None:
+    for i in range(quaternions.shape[0]):
+        q = quaternions[i]
+        euler_from_quaternion(q[0], q[1], q[2], q[3], out[i])
+
+
+def stamp_rows(rows: np.ndarray) -> np.ndarray:
+    """Stamps [ns] of serialized messages stacked as rows (n, size) of uint8 (a bag's topic)."""
+    sec = np.ascontiguousarray(rows[:, 4:8]).view("<i4")[:, 0].astype(np.int64)
+    nanosec = np.ascontiguousarray(rows[:, 8:12]).view("<u4")[:, 0].astype(np.int64)
+    return sec * NS_PER_S + nanosec
+
+
+def block_rows(layout: Layout, rows: np.ndarray, name: str) -> np.ndarray:
+    """One block of doubles of every row (n, size) of one layout: (n, count) float64. The first row
+    is checked against the layout."""
+    if len(rows) and not _gather(bytes(rows[0]), Decoder(layout, []).plan, np.zeros(8, np.uint8)):
+        raise Decoder(layout, []).failed()
+    off, count = layout.blocks[name]
+    return np.ascontiguousarray(rows[:, off:off + 8 * count]).view("<f8").astype(np.float64)
+
+
+def odometry_rows(rows: np.ndarray) -> np.ndarray:
+    """/quad/odom rows -> states (n, 12), exactly as :func:`decode_odometry` decodes each."""
+    layout = _ODOM.layout
+    pose = block_rows(layout, rows, "pose")
+    states = np.empty((len(rows), 12))
+    states[:, 0:3] = pose[:, 0:3]
+    _euler_rows(np.ascontiguousarray(pose[:, 3:7]), states[:, 3:6])
+    states[:, 6:12] = block_rows(layout, rows, "twist")
+    return states
+
+
+def reference_rows(rows: np.ndarray) -> np.ndarray:
+    """/quad/reference rows -> references (n, 10), exactly as :func:`decode_reference` decodes each."""
+    layout = _REFERENCE.layout
+    transform = block_rows(layout, rows, "transform")
+    euler = np.empty((len(rows), 3))
+    _euler_rows(np.ascontiguousarray(transform[:, 3:7]), euler)
+    refs = np.empty((len(rows), 10))
+    refs[:, 0:3] = transform[:, 0:3]
+    refs[:, 3] = euler[:, 2]
+    refs[:, 4:7] = block_rows(layout, rows, "velocity")[:, 0:3]
+    refs[:, 7:10] = block_rows(layout, rows, "acceleration")[:, 0:3]
+    return refs
+
+
+def joint_state_rows(rows: np.ndarray, topic: str, names: Sequence[str], field: str,
+                     fields: Iterable[str] = ("position",)) -> np.ndarray:
+    """Rows of one JointState layout (``names``; ``fields`` filled) -> values of ``field`` (n, len(names))."""
+    return block_rows(joint_state_layout(topic, names, fields), rows, field)
+
+
+def vector_rows(rows: np.ndarray, accel: bool) -> np.ndarray:
+    """AccelStamped (accel.linear) or Vector3Stamped rows -> (n, 3)."""
+    if accel:
+        return block_rows(_ACCEL.layout, rows, "accel")[:, 0:3]
+    return block_rows(_VECTOR3.layout, rows, "vector")
 
 
 # ---------------------------------------------------------------- /diagnostics (message objects: not per tick)
@@ -527,7 +632,7 @@ def warm_up() -> None:
     lockstep starts (the first call of a kernel in a process costs milliseconds)."""
     state, ref, v3 = np.zeros(12), np.zeros(10), np.zeros(3)
     decode_odometry(OdometryEncoder().encode(0, state), state)
-    decode_reference(ReferenceEncoder().encode(0, ref), ref, v3)
+    decode_reference(ReferenceEncoder().encode(0, ref), ref)
     decode_accel(Vector3Encoder(ACCEL_CMD.name, accel=True).encode(0, v3), v3)
     decode_attitude_cmd(attitude_cmd_encoder().encode(0), np.zeros(4))
     decode_motor_cmd(motor_cmd_encoder().encode(0), np.zeros(4), np.zeros(4))

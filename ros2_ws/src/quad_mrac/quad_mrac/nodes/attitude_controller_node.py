@@ -33,8 +33,10 @@ _HOLD_TICK = (ODOM.name,)
 
 
 class AttitudeControllerNode(GraphNode):
+    PARAMETERS = (AttitudeControllerParams, PositionRate)
+
     def __init__(self, **node_kwargs: Any) -> None:
-        super().__init__(ATTITUDE_CONTROLLER, (AttitudeControllerParams, PositionRate), **node_kwargs)
+        super().__init__(ATTITUDE_CONTROLLER, self.PARAMETERS, **node_kwargs)
         params, rate = self.params
         self.schedule = TickSchedule(params.attitude_rate, rate.position_rate, ATTITUDE_CONTROLLER)
         self.controller = make_attitude_controller(params)
@@ -68,6 +70,7 @@ class AttitudeControllerNode(GraphNode):
         self._telemetry.publish(self._telemetry_enc.encode(stamp))
 
 
+NODE_CLASS = AttitudeControllerNode
 main = node_main(AttitudeControllerNode, ATTITUDE_CONTROLLER)
 
 

@@ -26,13 +26,15 @@ _INPUTS = (ACCEL_CMD.name, ODOM.name, REFERENCE.name)
 
 
 class FlatnessConverterNode(GraphNode):
+    PARAMETERS = (FlatnessParams, AttitudeRate)
+
     def __init__(self, **node_kwargs: Any) -> None:
-        super().__init__(FLATNESS_CONVERTER, (FlatnessParams, AttitudeRate), **node_kwargs)
+        super().__init__(FLATNESS_CONVERTER, self.PARAMETERS, **node_kwargs)
         params, rate = self.params
         self.schedule = TickSchedule(rate.attitude_rate, params.position_rate, FLATNESS_CONVERTER)
         self.converter = FlatnessConverter(params)
         self._u, self._state = np.zeros(3), np.zeros(S.SIZE)
-        self._ref, self._euler = np.zeros(S.REF_SIZE), np.zeros(3)
+        self._ref = np.zeros(S.REF_SIZE)
         FlatnessConverter(params).convert(self._u, 0.0, 0.0)  # warm-up
         self._encoder = codecs.attitude_cmd_encoder()
         self._command = self._encoder.values["position"]
@@ -44,13 +46,14 @@ class FlatnessConverterNode(GraphNode):
         accel, odom, ref = inputs
         codecs.decode_accel(accel, self._u)
         codecs.decode_odometry(odom, self._state)
-        codecs.decode_reference(ref, self._ref, self._euler)
+        codecs.decode_reference(ref, self._ref)
         self._command[:] = self.converter.convert(self._u, self._state[S.YAW], self._ref[S.REF_YAW])
         data = self._encoder.encode(stamp)
         self.tick_done()
         self._pub.publish(data)
 
 
+NODE_CLASS = FlatnessConverterNode
 main = node_main(FlatnessConverterNode, FLATNESS_CONVERTER)
 
 

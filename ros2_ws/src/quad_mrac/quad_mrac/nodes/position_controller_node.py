@@ -30,13 +30,15 @@ _INPUTS = (ODOM.name, REFERENCE.name)
 
 
 class PositionControllerNode(GraphNode):
+    PARAMETERS = (PositionControllerParams, AttitudeRate)
+
     def __init__(self, **node_kwargs: Any) -> None:
-        super().__init__(POSITION_CONTROLLER, (PositionControllerParams, AttitudeRate), **node_kwargs)
+        super().__init__(POSITION_CONTROLLER, self.PARAMETERS, **node_kwargs)
         params, rate = self.params
         self.schedule = TickSchedule(rate.attitude_rate, params.position_rate, POSITION_CONTROLLER)
         self.controller = make_position_controller(params)
         self.telemetry = self.controller.telemetry()
-        self._state, self._ref, self._euler = np.zeros(S.SIZE), np.zeros(S.REF_SIZE), np.zeros(3)
+        self._state, self._ref = np.zeros(S.SIZE), np.zeros(S.REF_SIZE)
         make_position_controller(params).update(self._state.copy(), self._ref.copy())  # warm-up
         self._accel_enc = codecs.Vector3Encoder(ACCEL_CMD.name, accel=True)
         self._delta_enc = codecs.Vector3Encoder(DELTA_HAT.name, accel=False)
@@ -48,7 +50,7 @@ class PositionControllerNode(GraphNode):
     def _tick(self, stamp: int, inputs: list[bytes]) -> None:
         odom, ref = inputs
         codecs.decode_odometry(odom, self._state)
-        codecs.decode_reference(ref, self._ref, self._euler)
+        codecs.decode_reference(ref, self._ref)
         accel = self._accel_enc.encode(stamp, self.controller.update(self._state, self._ref))
         self.tick_done()
         self._accel.publish(accel)
@@ -58,6 +60,7 @@ class PositionControllerNode(GraphNode):
         self._telemetry.publish(self._telemetry_enc.encode(stamp))
 
 
+NODE_CLASS = PositionControllerNode
 main = node_main(PositionControllerNode, POSITION_CONTROLLER)
 
 

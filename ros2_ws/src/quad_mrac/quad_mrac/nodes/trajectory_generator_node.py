@@ -19,7 +19,7 @@ from quad_msgs_py.nodes.graph_node import GraphNode
 from quad_msgs_py.nodes.lockstep import TickSchedule
 from quad_msgs_py.nodes.parameters import shared_parameters
 from quad_msgs_py.nodes.runner import node_main
-from quad_msgs_py.topics import CLOCK, REFERENCE, TRAJECTORY_GENERATOR
+from quad_msgs_py.topics import REFERENCE, TRAJECTORY_GENERATOR
 from quad_mrac.attitude_controller_template import AttitudeControllerParams
 from quad_mrac.trajectories import make_trajectory
 from quad_mrac.trajectory_template import TrajectoryParams
@@ -29,8 +29,10 @@ AttitudeRate = shared_parameters("AttitudeRate", AttitudeControllerParams, "atti
 
 
 class TrajectoryGeneratorNode(GraphNode):
+    PARAMETERS = (TrajectoryParams, AttitudeRate)
+
     def __init__(self, **node_kwargs: Any) -> None:
-        super().__init__(TRAJECTORY_GENERATOR, (TrajectoryParams, AttitudeRate), **node_kwargs)
+        super().__init__(TRAJECTORY_GENERATOR, self.PARAMETERS, **node_kwargs)
         params, rate = self.params
         self.schedule = TickSchedule(rate.attitude_rate, params.position_rate, TRAJECTORY_GENERATOR)
         self.trajectory = make_trajectory(params)
@@ -39,11 +41,10 @@ class TrajectoryGeneratorNode(GraphNode):
         self._next = 0  # next position tick to publish
         make_trajectory(params).sample(0.0, np.zeros(S.REF_SIZE))  # warm-up
         self._pub = self.publisher(REFERENCE)
-        self.subscribe(CLOCK, self._on_clock)
 
-    def _on_clock(self, data: bytes) -> None:
+    def on_clock(self, stamp: int) -> None:
         schedule = self.schedule
-        k = schedule.tick(codecs.stamp_of(data))
+        k = schedule.tick(stamp)
         while self._next <= k + 1:
             self.tick_started()
             j = self._next
@@ -54,6 +55,7 @@ class TrajectoryGeneratorNode(GraphNode):
             self._next = j + schedule.decimation
 
 
+NODE_CLASS = TrajectoryGeneratorNode
 main = node_main(TrajectoryGeneratorNode, TRAJECTORY_GENERATOR)
 
 

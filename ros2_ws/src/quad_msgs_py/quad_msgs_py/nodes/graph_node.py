@@ -13,6 +13,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
+from rclpy.time import Time
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -21,7 +22,8 @@ from quad_msgs_py.codecs import DiagnosticStatus, new_status, status_values
 from quad_msgs_py.nodes import handshake as hs
 from quad_msgs_py.nodes.lockstep import TickInputs, TickSchedule
 from quad_msgs_py.nodes.parameters import declare_parameters
-from quad_msgs_py.topics import GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS, SIMULATOR, QosSpec, Topic, message_class
+from quad_msgs_py.topics import (CLOCK, GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS, SIMULATOR, QosSpec, Topic,
+                                 message_class)
 
 _GRAPH_TOPIC_NAMES = frozenset(t.name for t in GRAPH_TOPICS)
 STEADY = ClockType.STEADY_TIME
@@ -106,6 +108,31 @@ class Handshake:
         self._pub.wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9)))
 
 
+class SimClock:
+    """The sim-time clocks of the nodes of one process, set from the lockstep's /clock.
+
+    rclpy's TimeSource turns every /clock message into a Clock object and a Time, in every node; a
+    node adopted here keeps ROS time (use_sim_time) but its TimeSource is detached, and ``set``
+    moves every adopted clock to the stamp of the raw /clock bytes (or, in the simulator, to the
+    /clock it publishes). In one process one SimClock serves all nodes (:func:`share_clock`)."""
+
+    def __init__(self) -> None:
+        self.clocks: list[Any] = []
+
+    def adopt(self, node: Node) -> bool:
+        """Take over ``node``'s clock if it runs on sim time; returns whether it does."""
+        if not node.get_parameter("use_sim_time").value:
+            return False
+        node._time_source.detach_node()  # noqa: SLF001 (its /clock subscription; rclpy has no public accessor)
+        self.clocks.append(node.get_clock())
+        return True
+
+    def set(self, stamp: int) -> None:
+        now = Time(nanoseconds=stamp, clock_type=ClockType.ROS_TIME)
+        for clock in self.clocks:
+            clock.set_ros_time_override(now)
+
+
 class CountedPublisher:
     """A raw publisher of one graph topic that counts what it publishes."""
     __slots__ = ("topic", "count", "_publish")
@@ -124,15 +151,27 @@ class GraphNode(Node):
     """Base of the graph's nodes: parameters from ``param_classes`` (``self.params``, in order),
     counted raw publishers, raw subscriptions, compute statistics, the handshake.
 
+    Sim time: the node's clock follows a raw /clock subscription (:class:`SimClock`), whose stamps
+    also reach ``on_clock`` (the trajectory generator's input); the simulator, which publishes
+    /clock, sets its clock itself (``READS_CLOCK = False``).
+
     Subclasses compute in their callbacks, wrapping the work of one tick in ``tick_started()`` /
     ``tick_done()``; they set ``finished`` (and ``exit_code``) when they are done. Before the first
     tick they call their core objects once on throwaway instances (numba loads kernels on first
     use, which would otherwise land in tick 0's wall time)."""
 
+    READS_CLOCK = True
+
     def __init__(self, name: str, param_classes: Sequence[type], **node_kwargs: Any) -> None:
         super().__init__(name, **node_kwargs)
         self.params = declare_parameters(self, param_classes)
         codecs.warm_up()
+        self.sim_clock = SimClock()
+        self._clock_sub = None
+        sim_time = self.sim_clock.adopt(self)
+        if self.READS_CLOCK and (sim_time or self.reads_clock_input()):
+            self._clock_sub = self.create_subscription(message_class(CLOCK.type), CLOCK.name, self._on_clock,
+                                                       rclpy_qos(GRAPH_QOS), raw=True)
         self.publishers_by_topic: dict[str, CountedPublisher] = {}
         self.finished = False
         self.exit_code = 0
@@ -144,6 +183,19 @@ class GraphNode(Node):
 
     def make_handshake(self) -> Handshake:
         return Handshake(self, self.final_values, self.on_run_end)
+
+    # -- sim time
+    def _on_clock(self, data: bytes) -> None:
+        stamp = codecs.stamp_of(data)
+        self.sim_clock.set(stamp)
+        self.on_clock(stamp)
+
+    def reads_clock_input(self) -> bool:
+        """Whether the node computes from /clock (overrides ``on_clock``)."""
+        return type(self).on_clock is not GraphNode.on_clock
+
+    def on_clock(self, stamp: int) -> None:
+        """A /clock message [ns] (for nodes driven by the clock)."""
 
     # -- wiring
     def publisher(self, topic: Topic) -> CountedPublisher:
@@ -197,3 +249,22 @@ class GraphNode(Node):
     def flush(self, timeout: float = 1.0) -> None:
         """Before destruction: let the last messages reach their subscribers (at most ``timeout`` s)."""
         self.handshake.flush(timeout)
+
+
+def share_clock(nodes: Sequence[Node]) -> None:
+    """Nodes in one process: the simulator's (or the first node's) SimClock sets every node's clock
+    (any rclpy node: the recorder's too), and only nodes that compute from /clock keep a /clock
+    subscription, instead of one TimeSource subscription per node."""
+    graph = [n for n in nodes if isinstance(n, GraphNode)]
+    leader = next((n for n in graph if not n.READS_CLOCK), graph[0])
+    for node in nodes:
+        if node is leader:
+            continue
+        if not isinstance(node, GraphNode):
+            leader.sim_clock.adopt(node)
+            continue
+        leader.sim_clock.clocks += node.sim_clock.clocks
+        node.sim_clock.clocks = []
+        if node._clock_sub is not None and not node.reads_clock_input():
+            node.destroy_subscription(node._clock_sub)
+            node._clock_sub = None

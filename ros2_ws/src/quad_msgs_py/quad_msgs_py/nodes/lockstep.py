@@ -79,8 +79,11 @@ class StampedInputs:
             out.append(data)
         self.consumed = stamp
         for waiting in self._waiting.values():
-            for old in [s for s in waiting if s <= stamp]:
-                del waiting[old]
+            if waiting:
+                waiting.pop(stamp, None)
+                if waiting and min(waiting) < stamp:  # inputs of ticks that needed none of them
+                    for old in [s for s in waiting if s < stamp]:
+                        del waiting[old]
         return out
 
     def pending(self) -> dict[str, list[int]]:

@@ -10,8 +10,8 @@ from __future__ import annotations
 import array
 import sys
 import typing
-from dataclasses import Field, field, make_dataclass
-from typing import Any, Sequence
+from dataclasses import Field, field, fields, make_dataclass
+from typing import Any, Mapping, Sequence
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -65,13 +65,29 @@ def declare_parameters(node: Node, classes: Sequence[type], argv: Sequence[str] 
             declared[param] = cls
             node.declare_parameter(param, default, ParameterDescriptor(dynamic_typing=True))
     ignored = set(_BUILTIN) | _wildcard_names(sys.argv if argv is None else argv)
-    unknown = sorted(set(node._parameter_overrides) - set(declared) - ignored)  # noqa: SLF001 (rclpy has no public accessor)
+    overrides = node._parameter_overrides  # noqa: SLF001 (rclpy has no public accessor)
+    values = {param: _python_value(overrides[param].value) for param in set(overrides) - ignored - set(declared)}
+    values.update({param: _python_value(node.get_parameter(param).value) for param in declared})
+    return params_from_flat(classes, values, name)
+
+
+def params_from_flat(classes: Sequence[type], values: Mapping[str, Any], node: str) -> list[Any]:
+    """The instances of ``classes`` (in order) from one flat {dotted name: value} mapping that
+    covers them all; a name none of them declares is a ParameterError (as in from_flat)."""
+    owner = {param: cls for cls in classes for param in flatten(cls())}
+    unknown = sorted(set(values) - set(owner))
     if unknown:
-        value = node._parameter_overrides[unknown[0]].value  # noqa: SLF001
-        raise ParameterError(name, unknown[0], value, "one of the declared parameters: " + ", ".join(sorted(declared)))
-    out = []
+        raise ParameterError(node, unknown[0], values[unknown[0]],
+                             "one of the declared parameters: " + ", ".join(sorted(owner)))
+    return [from_flat(cls, {k: v for k, v in values.items() if owner[k] is cls}, node) for cls in classes]
+
+
+def combined(name: str, classes: Sequence[type]) -> type:
+    """One dataclass with the fields of all ``classes`` (for quad_msgs_py.parameters.node_params,
+    which takes a single class)."""
+    hints = {}
     for cls in classes:
-        values = {param: _python_value(node.get_parameter(param).value)
-                  for param, owner in declared.items() if owner is cls}
-        out.append(from_flat(cls, values, name))
-    return out
+        hints.update(typing.get_type_hints(cls))
+    return make_dataclass(name, [(f.name, hints[f.name], field(default=f.default, default_factory=f.default_factory,
+                                                               metadata=f.metadata))
+                                 for cls in classes for f in fields(cls)])

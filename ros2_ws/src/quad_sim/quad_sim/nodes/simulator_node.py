@@ -49,8 +49,11 @@ class SimulatorNodeParams:
 class SimulatorNode(GraphNode):
     """The plant in the loop; ``finished`` once the final run status is out."""
 
+    PARAMETERS = (SimulatorParams, SimulatorNodeParams)
+    READS_CLOCK = False  # it publishes /clock and sets its own (and, composed, every node's) clock
+
     def __init__(self, **node_kwargs: Any) -> None:
-        super().__init__(SIMULATOR, (SimulatorParams, SimulatorNodeParams), **node_kwargs)
+        super().__init__(SIMULATOR, self.PARAMETERS, **node_kwargs)
         self.sim_params, self.node_params = self.params
         self.sim = Simulator(self.sim_params)
         Simulator(self.sim_params).step(np.zeros(4))  # warm-up
@@ -107,6 +110,7 @@ class SimulatorNode(GraphNode):
     def _publish_tick(self) -> None:
         self.stamp = stamp = codecs.stamp_ns(self.sim.t)
         self._clock.publish(self._clock_enc.encode(stamp))
+        self.sim_clock.set(stamp)
         self._odom.publish(self._odom_enc.encode(stamp, self.sim.state))
 
     def _publish_sim_params(self, stamp: int) -> None:
@@ -223,6 +227,7 @@ class SimulatorNode(GraphNode):
         self._diagnostics.wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9)))
 
 
+NODE_CLASS = SimulatorNode
 main = node_main(SimulatorNode, SIMULATOR)
 
 

@@ -1,0 +1,166 @@
+#!/usr/bin/env python3
+"""Start the node graph for one run and report it.
+
+    .venv/bin/python scripts/launch.py [--config FILE] [--set NODE.PARAM=VALUE ...] [--duration S]
+                                       [--out DIR] [--bag DIR | --no-bag] [--composed]
+
+One process per node (default: ``python -m <pkg>.nodes.<name>_node --ros-args ...``), or all
+nodes in one process on one executor (``--composed``). Every parameter is validated before
+anything starts. The run gets its own ROS_DOMAIN_ID and localhost-only discovery. A progress line
+(sim time, ticks, real-time factor) goes to stderr; Ctrl-C / SIGTERM stop everything cleanly (the
+recorder closes its bag). If a node dies the others are stopped and the launcher names it.
+
+Writes to DIR (--out; default: next to the bag, or runs/launch-<time>): params.yaml (what ran),
+status.json (the simulator's final status and every node's counts), metrics.json, logs/.
+Exit status: 0 when the run reached `done`; 1 when it diverged, aborted or a node died; 2 for an
+invalid configuration; 128 + N after signal N.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+
+from launcher.domain import DomainLease  # noqa: E402
+from launcher.graph import NODE_MODULES, child_environment, composed_command, node_command, prepare  # noqa: E402
+from launcher.metrics import run_metrics_from_status  # noqa: E402
+from launcher.supervisor import Child, Progress, stop_all  # noqa: E402
+from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
+from quad_msgs_py.topics import RECORDER, SIMULATOR  # noqa: E402
+
+EXIT_OK, EXIT_FAILED, EXIT_CONFIG = 0, 1, 2
+SIMULATOR_EXITS = {0: "done", 1: "diverged", 3: "aborted"}  # quad_sim.nodes.simulator_node.EXIT_CODES
+STOP_GRACE = 10.0  # s: after the simulator ends (or a stop), how long the others may take to finish
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", default=str(ROOT / "config" / "paper.yaml"), help="ROS 2 parameter YAML")
+    ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                    help="override one parameter (repeatable), e.g. position_controller.mode=pid")
+    ap.add_argument("--duration", type=float, help="simulated time [s] (default: the config's)")
+    ap.add_argument("--out", help="output directory (default: next to the bag, or runs/launch-<time>)")
+    bag = ap.add_mutually_exclusive_group()
+    bag.add_argument("--bag", help="record an MCAP bag into this directory (default: OUT/bag)")
+    bag.add_argument("--no-bag", action="store_true", help="no recorder")
+    ap.add_argument("--composed", action="store_true", help="all nodes in one process on one executor")
+    return ap.parse_args(argv)
+
+
+def output_dirs(args: argparse.Namespace) -> tuple[Path, Path | None]:
+    if args.out:
+        out = Path(args.out)
+    elif args.bag:
+        out = Path(args.bag).resolve().parent
+    else:
+        out = ROOT / "runs" / time.strftime("launch-%Y%m%d-%H%M%S")
+    bag = None if args.no_bag else Path(args.bag) if args.bag else out / "bag"
+    return out, bag
+
+
+class Launch:
+    """One run: children, their supervision, the result."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.args = args
+        self.out, self.bag = output_dirs(args)
+        self.progress = Progress()
+        self.stop_signal = 0
+        self.children: list[Child] = []
+
+    def _on_signal(self, number: int, frame: object) -> None:
+        self.stop_signal = self.stop_signal or number
+
+    def run(self) -> int:
+        args, out = self.args, self.out
+        status_file = out / "status.json"
+        launcher_values = {SIMULATOR: {"status_file": str(status_file.resolve()),
+                                       "expect_recorder": self.bag is not None}}
+        if args.duration is not None:
+            if not args.duration > 0:
+                raise ConfigError(f"--duration must be > 0, got {args.duration}")
+            launcher_values[SIMULATOR]["duration"] = float(args.duration)
+        if self.bag is not None:
+            if self.bag.exists():
+                raise ConfigError(f"--bag {self.bag}: exists already (choose a new directory)")
+            launcher_values[RECORDER] = {"bag": str(self.bag.resolve())}
+        setup = prepare(args.config, args.set, launcher_values, with_recorder=self.bag is not None)
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "logs").mkdir(exist_ok=True)
+        status_file.unlink(missing_ok=True)
+        params_file = setup.write(out / "params.yaml").resolve()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+        with DomainLease() as lease:
+            env = child_environment(lease.id, (out / "logs" / "ros").resolve())
+            print(f"[launch] {'composed' if args.composed else 'one process per node'}, ROS_DOMAIN_ID={lease.id}, "
+                  f"output {out}" + (f", bag {self.bag}" if self.bag else ", no bag"), file=sys.stderr)
+            if args.composed:
+                self._start("graph", composed_command(params_file, self.bag is not None), env)
+            else:
+                names = ([RECORDER] if self.bag else []) + [n for n in NODE_MODULES if n != SIMULATOR] + [SIMULATOR]
+                for name in names:
+                    self._start(name, node_command(name, params_file), env)
+            died = self._supervise()
+        self.progress.done()
+        return self._report(setup, status_file, died)
+
+    def _start(self, name: str, cmd: list[str], env: dict[str, str]) -> None:
+        self.children.append(Child(name, cmd, env, self.out / "logs" / f"{name}.log", self.progress.line))
+
+    def _supervise(self) -> str | None:
+        """Wait for the run to end (the simulator's exit), then for the others; returns what died."""
+        main = self.children[-1]  # the simulator, or the composed graph
+        ended_at = None
+        try:
+            while True:
+                time.sleep(0.05)
+                if self.stop_signal:
+                    return None
+                for child in self.children:
+                    code = child.returncode
+                    # nodes exit 0 only after the simulator's end (one that did earlier would be caught
+                    # by the simulator's input timeout); the simulator's exit code is the run status
+                    ok = code is None or (code in SIMULATOR_EXITS if child is main else code == 0)
+                    if not ok:
+                        what = ("the composed graph process" if child.name == "graph" else f"node '{child.name}'")
+                        died = f"{what} {'refused its parameters' if code == 2 else 'died'} ({child.describe_exit()})"
+                        print(f"[launch] {died}: stopping the others", file=sys.stderr)
+                        return died
+                if ended_at is None and main.returncode is not None:
+                    ended_at = time.monotonic()
+                if ended_at is not None and (all(c.returncode is not None for c in self.children)
+                                             or time.monotonic() - ended_at > STOP_GRACE):
+                    return None
+        finally:
+            stop_all(self.children, STOP_GRACE)
+
+    def _report(self, setup, status_file: Path, died: str | None) -> int:
+        status = json.loads(status_file.read_text()) if status_file.is_file() else None
+        metrics = run_metrics_from_status(setup.run, status, self.bag, died, self.stop_signal)
+        (self.out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+        print(json.dumps(metrics, indent=2))
+        print(f"[launch] {metrics['status']}: {metrics['reason']} (metrics: {self.out / 'metrics.json'})",
+              file=sys.stderr)
+        if self.stop_signal:
+            return 128 + self.stop_signal
+        return EXIT_OK if metrics["status"] == "done" and died is None else EXIT_FAILED
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        return Launch(args).run()
+    except (ConfigError, ParameterError) as exc:
+        print(f"launch.py: {exc}", file=sys.stderr)
+        return EXIT_CONFIG
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,58 @@
+#!/usr/bin/env python3
+"""The one-process layout (``launch.py --composed``): every node of the graph, and the recorder with
+``--recorder``, in this process on one rclpy EventsExecutor. Same parameters file, same node
+classes as the one-process-per-node layout; messages still go through rmw (serialized), but no
+hop leaves the process. Exit code: the simulator's (0 done, 1 diverged, 3 aborted), 2 for an
+invalid parameter.
+
+    .venv/bin/python scripts/launcher/composed.py [--recorder] --ros-args --params-file FILE -p use_sim_time:=true
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import quad_msgs_py.nodes  # noqa: E402,F401  (sets AMENT_PREFIX_PATH / ROS_DISTRO before rclpy)
+import rclpy  # noqa: E402
+from rclpy.experimental import EventsExecutor  # noqa: E402
+from rclpy.signals import SignalHandlerOptions  # noqa: E402
+
+from launcher.graph import NODE_MODULES, node_class  # noqa: E402
+from quad_msgs_py.nodes.graph_node import share_clock  # noqa: E402
+from quad_msgs_py.nodes.runner import EXIT_PARAMETERS, StopSignals, flush, spin_until_finished  # noqa: E402
+from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
+from quad_msgs_py.topics import SIMULATOR  # noqa: E402
+
+
+def main() -> int:
+    with_recorder = "--recorder" in sys.argv[1:sys.argv.index("--ros-args") if "--ros-args" in sys.argv else None]
+    rclpy.init(args=sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    stop = StopSignals()
+    try:
+        try:
+            nodes = [node_class(name)() for name in NODE_MODULES]
+            if with_recorder:
+                from quad_sim.nodes.recorder_node import create_recorder
+                nodes.append(create_recorder())
+        except (ParameterError, ConfigError) as exc:
+            print(str(exc), file=sys.stderr)
+            return EXIT_PARAMETERS
+        share_clock(nodes)
+        executor = EventsExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        interrupted = spin_until_finished(executor, nodes, stop, grace=10.0)
+        flush(nodes)
+        simulator = nodes[list(NODE_MODULES).index(SIMULATOR)]
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        return simulator.exit_code or interrupted
+    finally:
+        rclpy.try_shutdown()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,129 @@
+"""What the launcher starts: the node table, the run's configuration, the children's environment.
+
+The configuration is validated before anything starts, with the nodes' own parameter classes
+(``NODE_CLASS.PARAMETERS`` of each node module) and the cross-node rules of
+quad_mrac.run_config, so an invalid value is refused with the message the node itself would give.
+The run's parameters (config + ``--set`` + what the launcher adds) are written to one params file
+that every node gets, so the run directory records exactly what ran.
+"""
+from __future__ import annotations
+
+import importlib
+import json
+import os
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable
+
+import yaml
+
+from quad_msgs_py.nodes.parameters import combined, params_from_flat
+from quad_msgs_py.parameters import ConfigError, ParameterError, WILDCARD, load_params_file, node_params, parse_override
+from quad_msgs_py.topics import (ATTITUDE_CONTROLLER, FLATNESS_CONVERTER, POSITION_CONTROLLER, RECORDER, SIMULATOR,
+                                 TRAJECTORY_GENERATOR)
+from quad_mrac.run_config import RunConfig
+
+NODE_MODULES = {
+    SIMULATOR: "quad_sim.nodes.simulator_node",
+    TRAJECTORY_GENERATOR: "quad_mrac.nodes.trajectory_generator_node",
+    POSITION_CONTROLLER: "quad_mrac.nodes.position_controller_node",
+    FLATNESS_CONVERTER: "quad_mrac.nodes.flatness_converter_node",
+    ATTITUDE_CONTROLLER: "quad_mrac.nodes.attitude_controller_node",
+}
+RECORDER_MODULE = "quad_sim.nodes.recorder_node"
+ALL_NODES = (*NODE_MODULES, RECORDER)
+
+
+def node_class(name: str) -> type:
+    return importlib.import_module(NODE_MODULES[name]).NODE_CLASS
+
+
+def parameter_classes(name: str) -> tuple[type, ...]:
+    if name == RECORDER:
+        from quad_sim.recorder_params import RecorderParams
+        return (RecorderParams,)
+    return node_class(name).PARAMETERS
+
+
+def _set_nested(tree: dict, dotted: str, value: Any) -> None:
+    *parents, leaf = dotted.split(".")
+    for key in parents:
+        tree = tree.setdefault(key, {})
+        if not isinstance(tree, dict):
+            raise ConfigError(f"--set: '{key}' of '{dotted}' is not a group of parameters")
+    tree[leaf] = value
+
+
+@dataclass
+class RunSetup:
+    """A validated run: the parameters of every node and the params file that carries them."""
+    config: Path
+    tree: dict  # the params file content: {node: {"ros__parameters": {...}}}
+    run: RunConfig  # the five control nodes' dataclasses (as the offline runner builds them)
+    nodes: dict[str, list[Any]] = field(default_factory=dict)  # node -> its parameter instances
+
+    def write(self, path: Path) -> Path:
+        path.write_text("# written by scripts/launch.py: the config, --set overrides and the run's own values\n"
+                        + yaml.safe_dump(self.tree, sort_keys=False))
+        return path
+
+
+def prepare(config: str | Path, overrides: Iterable[str], launcher_values: dict[str, dict[str, Any]],
+            with_recorder: bool) -> RunSetup:
+    """Validate ``config`` + ``--set`` overrides (+ the launcher's own ``{node: {param: value}}``)
+    for every node; raise ConfigError / ParameterError naming the node, the parameter, the value."""
+    config = Path(config)
+    loaded = load_params_file(config)
+    texts = list(overrides)
+    for node, values in launcher_values.items():
+        texts += [f"{node}.{k}={json.dumps(v)}" for k, v in values.items()]  # JSON is YAML
+    names = ALL_NODES if with_recorder else tuple(NODE_MODULES)
+    nodes = {}
+    for name in names:
+        classes = parameter_classes(name)
+        flat = node_params(loaded, name, combined(name, classes), ALL_NODES, texts)
+        nodes[name] = params_from_flat(classes, flat, name)
+    run = RunConfig(**{name: nodes[name][0] for name in NODE_MODULES}, source=str(config))
+    run.check_consistency()
+    tree = yaml.safe_load(config.read_text()) or {}
+    for text in texts:
+        node, param, value = parse_override(text)
+        if node not in names:
+            continue
+        body = tree.setdefault(node, {}).setdefault("ros__parameters", {})
+        if not isinstance(body, dict):
+            raise ConfigError(f"{config}: '{node}.ros__parameters' is not a mapping")
+        _set_nested(body, param, value)
+    tree.setdefault(WILDCARD, {"ros__parameters": {}})
+    return RunSetup(config, tree, run, nodes)
+
+
+def child_environment(domain_id: int, log_dir: Path, extra: dict[str, str] | None = None) -> dict[str, str]:
+    """The environment of every node process: the venv as the ament prefix, its own domain,
+    localhost-only discovery, unbuffered output."""
+    env = dict(os.environ)
+    for key in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
+        env.pop(key, None)
+    env.update(AMENT_PREFIX_PATH=sys.prefix, ROS_DISTRO="jazzy", ROS_DOMAIN_ID=str(domain_id),
+               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
+               PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0", ROS_LOG_DIR=str(log_dir))
+    env.update(extra or {})
+    return env
+
+
+def ros_args(params_file: Path, node: str | None = None) -> list[str]:
+    """``--ros-args`` of a node process (``node``: rename it) or of the composed process."""
+    args = ["--ros-args", "--params-file", str(params_file), "-p", "use_sim_time:=true"]
+    return args + ["-r", f"__node:={node}"] if node else args
+
+
+def node_command(name: str, params_file: Path) -> list[str]:
+    module = RECORDER_MODULE if name == RECORDER else NODE_MODULES[name]
+    return [sys.executable, "-m", module, *ros_args(params_file, name)]
+
+
+def composed_command(params_file: Path, with_recorder: bool) -> list[str]:
+    script = Path(__file__).with_name("composed.py")
+    return [sys.executable, str(script), *(["--recorder"] if with_recorder else []), *ros_args(params_file)]
+

@@ -1,0 +1,120 @@
+"""Child processes of a run: each in its own process group, output logged and forwarded, stopped
+with SIGINT, then SIGTERM, then SIGKILL, and no process left behind in any case.
+
+The simulator prints ``[simulator] progress t=... ticks=... n_ticks=... rtf=...`` lines; the
+supervisor turns them into one progress line on stderr (rewritten in place on a terminal).
+"""
+from __future__ import annotations
+
+import os
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Callable, TextIO
+
+PROGRESS = re.compile(r"\[simulator\] progress t=(?P<t>\S+) ticks=(?P<ticks>\d+) n_ticks=(?P<n>\d+) rtf=(?P<rtf>\S+)")
+
+
+class Child:
+    """One node process (or the composed graph) in its own session / process group."""
+
+    def __init__(self, name: str, cmd: list[str], env: dict[str, str], log_path: Path,
+                 on_line: Callable[[str, str], None]) -> None:
+        self.name = name
+        self.log = log_path.open("w")
+        self.proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                     stderr=subprocess.STDOUT, text=True, bufsize=1, start_new_session=True)
+        self.pgid = self.proc.pid  # start_new_session: the child leads its own group
+        self._pump = threading.Thread(target=self._read, args=(on_line,), daemon=True)
+        self._pump.start()
+
+    def _read(self, on_line: Callable[[str, str], None]) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.log.write(line)
+            self.log.flush()
+            on_line(self.name, line.rstrip("\n"))
+
+    @property
+    def returncode(self) -> int | None:
+        return self.proc.poll()
+
+    def describe_exit(self) -> str:
+        code = self.proc.returncode
+        if code is None:
+            return "running"
+        if code < 0:
+            return f"killed by {signal.Signals(-code).name}"
+        return f"exit code {code}"
+
+    def signal(self, sig: int) -> None:
+        try:
+            os.killpg(self.pgid, sig)
+        except ProcessLookupError:
+            pass
+
+    def group_alive(self) -> bool:
+        try:
+            os.killpg(self.pgid, 0)
+        except ProcessLookupError:
+            return False
+        except PermissionError:
+            return True
+        return True
+
+    def close(self) -> None:
+        """After the process ended: kill whatever is left of its group, finish the log."""
+        if self.group_alive():
+            self.signal(signal.SIGKILL)
+        self.proc.wait()
+        self._pump.join(timeout=2.0)
+        self.log.close()
+
+
+class Progress:
+    """The run's progress line from the simulator's progress output (stderr)."""
+
+    def __init__(self, stream: TextIO = sys.stderr) -> None:
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.last: dict[str, float] = {}
+        self._lock = threading.Lock()
+
+    def line(self, name: str, text: str) -> None:
+        m = PROGRESS.search(text)
+        with self._lock:
+            if m is None:
+                if self.tty and self.last:
+                    self.stream.write("\r\033[K")
+                self.stream.write(f"{text}\n" if text.startswith("[") else f"[{name}] {text}\n")
+                return
+            t, ticks, n, rtf = float(m["t"]), int(m["ticks"]), int(m["n"]), float(m["rtf"])
+            self.last = {"t": t, "ticks": ticks, "n_ticks": n, "rtf": rtf}
+            dt = t / ticks if ticks else 0.0
+            text = (f"[launch] sim t = {t:7.2f} / {n * dt:.2f} s  ticks {ticks}/{n}  "
+                    f"real-time factor {rtf:5.2f}x")
+            self.stream.write(f"\r\033[K{text}" if self.tty else f"{text}\n")
+            self.stream.flush()
+
+    def done(self) -> None:
+        if self.tty and self.last:
+            self.stream.write("\n")
+
+
+def stop_all(children: list[Child], grace: float) -> None:
+    """SIGINT to every running child, SIGTERM after ``grace`` s, SIGKILL after 2 s more; then reap."""
+    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+        running = [c for c in children if c.returncode is None]
+        if not running:
+            break
+        for child in running:
+            child.signal(sig)
+        deadline = time.monotonic() + wait
+        while time.monotonic() < deadline and any(c.returncode is None for c in running):
+            time.sleep(0.02)
+    for child in children:
+        child.close()
