@@ -2,7 +2,7 @@
 """Start the node graph for one run and report it.
 
     .venv/bin/python scripts/launch.py [--config FILE] [--set NODE.PARAM=VALUE ...] [--duration S]
-                                       [--out DIR] [--bag DIR | --no-bag] [--composed]
+                                       [--out DIR] [--bag DIR | --no-bag] [--composed] [--check-offline]
 
 One process per node (default: ``python -m <pkg>.nodes.<name>_node --ros-args ...``), or all
 nodes in one process on one executor (``--composed``). Every parameter is validated before
@@ -12,7 +12,9 @@ recorder closes its bag). If a node dies the others are stopped and the launcher
 
 Writes to DIR (--out; default: next to the bag, or runs/launch-<time>): params.yaml (what ran),
 status.json (the simulator's final status and every node's counts), metrics.json, logs/.
-Exit status: 0 when the run reached `done`; 1 when it diverged, aborted or a node died; 2 for an
+With --check-offline the bag's signals are compared with the offline runner's on the same config
+(they must be identical: float64 survives CDR). Exit status: 0 when the run reached `done` (and,
+with --check-offline, matched); 1 when it diverged, aborted, a node died or it differed; 2 for an
 invalid configuration; 128 + N after signal N.
 """
 from __future__ import annotations
@@ -43,14 +45,21 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", default=str(ROOT / "config" / "paper.yaml"), help="ROS 2 parameter YAML")
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
-                    help="override one parameter (repeatable), e.g. position_controller.mode=pid")
+                    help="override one parameter (repeatable), e.g. position_controller.mode=pid; "
+                         "'/**.PARAM=VALUE' for a value all nodes share, e.g. '/**.position_rate=200'")
     ap.add_argument("--duration", type=float, help="simulated time [s] (default: the config's)")
     ap.add_argument("--out", help="output directory (default: next to the bag, or runs/launch-<time>)")
     bag = ap.add_mutually_exclusive_group()
     bag.add_argument("--bag", help="record an MCAP bag into this directory (default: OUT/bag)")
     bag.add_argument("--no-bag", action="store_true", help="no recorder")
     ap.add_argument("--composed", action="store_true", help="all nodes in one process on one executor")
-    return ap.parse_args(argv)
+    ap.add_argument("--check-offline", action="store_true",
+                    help="also run the offline runner (scripts/simulate.py's lockstep) on the same config and "
+                         "compare every recorded signal; a difference fails the run (needs the bag)")
+    args = ap.parse_args(argv)
+    if args.check_offline and args.no_bag:
+        ap.error("--check-offline compares the bag: it cannot go with --no-bag")
+    return args
 
 
 def output_dirs(args: argparse.Namespace) -> tuple[Path, Path | None]:
@@ -143,13 +152,20 @@ class Launch:
 
     def _report(self, setup, status_file: Path, died: str | None) -> int:
         status = json.loads(status_file.read_text()) if status_file.is_file() else None
-        metrics = run_metrics_from_status(setup.run, status, self.bag, died, self.stop_signal)
+        metrics = run_metrics_from_status(setup.run, status, self.bag, died, self.stop_signal, self.args.check_offline)
         (self.out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         print(json.dumps(metrics, indent=2))
         print(f"[launch] {metrics['status']}: {metrics['reason']} (metrics: {self.out / 'metrics.json'})",
               file=sys.stderr)
         if self.stop_signal:
             return 128 + self.stop_signal
+        if self.args.check_offline:
+            diff = metrics["offline_difference"] or {"series": None}
+            bad = {k: v for k, v in diff.items() if v != 0.0}
+            print(f"[launch] graph vs offline runner: {'identical in every signal' if not bad else f'DIFFERENT: {bad}'}",
+                  file=sys.stderr)
+            if bad:
+                return EXIT_FAILED
         return EXIT_OK if metrics["status"] == "done" and died is None else EXIT_FAILED
 
 

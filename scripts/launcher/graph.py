@@ -75,7 +75,14 @@ def prepare(config: str | Path, overrides: Iterable[str], launcher_values: dict[
     for every node; raise ConfigError / ParameterError naming the node, the parameter, the value."""
     config = Path(config)
     loaded = load_params_file(config)
-    texts = list(overrides)
+    texts, shared = [], {}
+    for text in overrides:  # '/**.PARAM=VALUE' sets a value every node shares (attitude_rate...)
+        node, param, value = parse_override(text) if text.startswith(WILDCARD + ".") else (None, None, None)
+        if node == WILDCARD:
+            shared[param] = value
+        else:
+            texts.append(text)
+    loaded.setdefault(WILDCARD, {}).update(shared)
     for node, values in launcher_values.items():
         texts += [f"{node}.{k}={json.dumps(v)}" for k, v in values.items()]  # JSON is YAML
     names = ALL_NODES if with_recorder else tuple(NODE_MODULES)
@@ -95,7 +102,9 @@ def prepare(config: str | Path, overrides: Iterable[str], launcher_values: dict[
         if not isinstance(body, dict):
             raise ConfigError(f"{config}: '{node}.ros__parameters' is not a mapping")
         _set_nested(body, param, value)
-    tree.setdefault(WILDCARD, {"ros__parameters": {}})
+    wildcard = tree.setdefault(WILDCARD, {}).setdefault("ros__parameters", {})
+    for param, value in shared.items():
+        _set_nested(wildcard, param, value)
     return RunSetup(config, tree, run, nodes)
 
 

@@ -75,8 +75,24 @@ def series_from_bag(bag: Path, run: RunConfig) -> TimeSeries:
     return series
 
 
+def offline_difference(series: TimeSeries, run: RunConfig) -> dict[str, float | None]:
+    """Largest |graph - offline| of every signal of the series, against quad_mrac.closed_loop run on
+    the same configuration for as many ticks (None where the lengths differ)."""
+    from dataclasses import fields, replace
+
+    from quad_mrac.closed_loop import ClosedLoop
+    ticks = len(series.t)
+    duration = ticks / run.simulator.attitude_rate
+    offline = ClosedLoop(replace(run, simulator=replace(run.simulator, duration=duration))).run().series
+    out: dict[str, float | None] = {}
+    for f in fields(TimeSeries):
+        a, b = getattr(series, f.name), getattr(offline, f.name)
+        out[f.name] = None if a.shape != b.shape else float(np.max(np.abs(a - b), initial=0.0))
+    return out
+
+
 def run_metrics_from_status(run: RunConfig, status: dict | None, bag: Path | None, died: str | None,
-                            stop_signal: int) -> dict[str, Any]:
+                            stop_signal: int, check_offline: bool = False) -> dict[str, Any]:
     """metrics.json of a graph run: quad_mrac.metrics.run_metrics of the bag's series when there is
     a bag, with the status, ticks and wall time the simulator reported."""
     if status is None:
@@ -94,6 +110,8 @@ def run_metrics_from_status(run: RunConfig, status: dict | None, bag: Path | Non
     metrics = run_metrics(series, run, status["status"], status["reason"], status["wall_s"])
     if bag_error:
         metrics["bag_error"] = bag_error
+    if check_offline:
+        metrics["offline_difference"] = offline_difference(series, run) if len(series.t) else None
     metrics.update(ticks=status["ticks"], duration_s=status["ticks"] / run.simulator.attitude_rate,
                    rtf=status.get("rtf"), wall_s=status["wall_s"], bag=str(bag) if bag else None,
                    published=status["published"])

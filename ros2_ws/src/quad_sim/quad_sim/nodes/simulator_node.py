@@ -58,7 +58,7 @@ class SimulatorNode(GraphNode):
         self.sim = Simulator(self.sim_params)
         Simulator(self.sim_params).step(np.zeros(4))  # warm-up
         self.schedule = TickSchedule(self.sim_params.attitude_rate)
-        self._clock, self._odom = self.publisher(CLOCK), self.publisher(ODOM)
+        self._clock_pub, self._odom = self.publisher(CLOCK), self.publisher(ODOM)
         self._accel_true, self._sim_params = self.publisher(ACCEL_TRUE), self.publisher(SIM_PARAMS)
         self._diagnostics = self.create_publisher(codecs.DiagnosticArray, DIAGNOSTICS.name, rclpy_qos(GRAPH_QOS))
         self._diagnostics_count = 0
@@ -109,7 +109,7 @@ class SimulatorNode(GraphNode):
     # -- the lockstep
     def _publish_tick(self) -> None:
         self.stamp = stamp = codecs.stamp_ns(self.sim.t)
-        self._clock.publish(self._clock_enc.encode(stamp))
+        self._clock_pub.publish(self._clock_enc.encode(stamp))
         self.sim_clock.set(stamp)
         self._odom.publish(self._odom_enc.encode(stamp, self.sim.state))
 

@@ -1,0 +1,158 @@
+"""scripts/launch.py: whole-graph runs in both layouts, modes by --set, refusals, deaths, Ctrl-C.
+
+Short runs (a fraction of a second of sim time); most of the wall time is process start-up.
+"""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PYTHON = str(ROOT / ".venv" / "bin" / "python")
+LAUNCH = [PYTHON, str(ROOT / "scripts" / "launch.py")]
+sys.path.insert(0, str(ROOT / "scripts"))
+
+from quad_sim.bag_reader import BagReader  # noqa: E402
+
+ALLOWED_MODES = "baseline | case1 | case2 | pid | pid_nn"
+
+
+def launch(*args, timeout=120):
+    return subprocess.run([*LAUNCH, *args], capture_output=True, text=True, timeout=timeout, cwd=ROOT)
+
+
+def start(*args):
+    return subprocess.Popen([*LAUNCH, *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT)
+
+
+def metrics(out: Path) -> dict:
+    return json.loads((out / "metrics.json").read_text())
+
+
+def descendants(proc) -> list[psutil.Process]:
+    try:
+        return psutil.Process(proc.pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+
+
+def wait_for_ticks(out: Path, log: str, timeout=90.0) -> None:
+    """Until the simulator started ticking (its log says so)."""
+    path = out / "logs" / log
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        if path.is_file() and "starting" in path.read_text():
+            time.sleep(0.5)
+            return
+        time.sleep(0.1)
+    raise AssertionError(f"no tick started within {timeout} s")
+
+
+def assert_gone(pids) -> None:
+    alive = [p for p in pids if psutil.pid_exists(p) and psutil.Process(p).status() != psutil.STATUS_ZOMBIE]
+    assert not alive, f"processes left behind: {alive}"
+
+
+@pytest.mark.parametrize("layout", ["composed", "processes"])
+def test_short_run_records_every_message_and_equals_the_offline_runner(tmp_path, layout):
+    out = tmp_path / layout
+    res = launch("--duration", "0.3", "--out", str(out), "--check-offline", "--set", "simulator.progress_period=0.05",
+                 *(["--composed"] if layout == "composed" else []))
+    assert res.returncode == 0, res.stderr[-3000:]
+    m = metrics(out)
+    assert m["status"] == "done" and m["ticks"] == 300 and m["position_mode"] == "case1"
+    assert set(m["offline_difference"].values()) == {0.0}  # bit-identical, every signal
+    assert "identical in every signal" in res.stderr and "real-time factor" in res.stderr
+    counts = BagReader(out / "bag").counts()
+    assert {t: counts.get(t, 0) for t in m["published"]} == m["published"]
+    assert m["published"]["/quad/odom"] == 300 and m["published"]["/quad/motor_cmd"] == 300
+    assert m["published"]["/quad/reference"] == 301  # one tick ahead: t_end's reference too
+    status = json.loads((out / "status.json").read_text())
+    assert set(status["nodes"]) == {"simulator", "trajectory_generator", "position_controller",
+                                    "flatness_converter", "attitude_controller"}
+    assert (out / "params.yaml").is_file()
+
+
+MODES = [("position_controller.mode", m) for m in ("baseline", "case1", "case2", "pid", "pid_nn")] + \
+        [("attitude_controller.mode", m) for m in ("mrac_nn", "pid")]
+
+
+def test_every_mode_is_swapped_in_by_set_and_parallel_runs_do_not_interfere(tmp_path):
+    """Seven composed runs at once, each in its own ROS domain: each runs its mode, and each
+    sees exactly its own ticks (different durations: a crossed domain would mix the counts)."""
+    runs = []
+    for i, (param, mode) in enumerate(MODES):
+        out = tmp_path / f"{mode}-{i}"
+        ticks = 100 + 20 * i
+        runs.append((out, param, mode, ticks, start("--composed", "--no-bag", "--duration", str(ticks / 1000),
+                                                    "--out", str(out), "--set", f"{param}={mode}")))
+    for out, param, mode, ticks, proc in runs:
+        _, err = proc.communicate(timeout=240)
+        assert proc.returncode == 0, err[-2000:]
+        m = metrics(out)
+        key = "position_mode" if param.startswith("position") else "attitude_mode"
+        assert m[key] == mode and m["status"] == "done" and m["ticks"] == ticks
+        assert m["published"]["/clock"] == ticks and m["published"]["/quad/attitude_cmd"] == ticks
+
+
+def test_a_bad_parameter_is_refused_before_anything_starts(tmp_path):
+    t0 = time.monotonic()
+    res = launch("--no-bag", "--out", str(tmp_path / "bad"), "--set", "position_controller.mode=fuzzy")
+    assert res.returncode == 2 and time.monotonic() - t0 < 30
+    assert f"position_controller: parameter 'mode' = 'fuzzy' is invalid; allowed: {ALLOWED_MODES}" in res.stderr
+    res = launch("--no-bag", "--set", "simulator.vehicle.mass=-1")
+    assert res.returncode == 2 and "simulator: parameter 'vehicle.mass' = -1" in res.stderr and "> 0.0" in res.stderr
+    res = launch("--no-bag", "--set", "positon_controller.mode=pid")
+    assert res.returncode == 2 and "unknown node 'positon_controller'" in res.stderr
+
+
+def test_a_node_started_alone_with_a_bad_value_exits_2_naming_it():
+    env = dict(os.environ, ROS_DOMAIN_ID="231", ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    res = subprocess.run([PYTHON, "-m", "quad_mrac.nodes.position_controller_node", "--ros-args", "-p", "mode:=fuzzy"],
+                         capture_output=True, text=True, timeout=60, env=env)
+    assert res.returncode == 2
+    assert res.stderr.strip().splitlines()[-1] == (
+        f"position_controller: parameter 'mode' = 'fuzzy' is invalid; allowed: {ALLOWED_MODES}")
+
+
+def test_a_killed_node_stops_the_run_naming_it_and_leaves_no_process(tmp_path):
+    out = tmp_path / "killed"
+    proc = start("--no-bag", "--duration", "60", "--out", str(out))
+    try:
+        wait_for_ticks(out, "simulator.log")
+        children = descendants(proc)
+        victim = next(p for p in children if "position_controller_node" in " ".join(p.cmdline()))
+        victim.send_signal(signal.SIGKILL)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1
+    assert "node 'position_controller' died (killed by SIGKILL)" in err
+    assert metrics(out)["status"] == "aborted"
+    assert_gone([p.pid for p in children])
+
+
+def test_ctrl_c_stops_everything_and_the_bag_is_closed(tmp_path):
+    out = tmp_path / "interrupted"
+    proc = start("--duration", "60", "--out", str(out))
+    try:
+        wait_for_ticks(out, "simulator.log")
+        children = descendants(proc)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 128 + signal.SIGINT
+    m = metrics(out)
+    assert m["status"] == "aborted" and "interrupted by signal SIGINT" in m["reason"]
+    counts = BagReader(out / "bag").counts()  # closed: a complete, readable bag
+    assert counts["/quad/odom"] == m["published"]["/quad/odom"] > 0
+    assert_gone([p.pid for p in children])

@@ -1,0 +1,332 @@
+"""Each node of the graph, alone in a ROS domain of its own, fed stamped inputs by a test node.
+
+A node computes tick k only from inputs stamped t_k, publishes outputs stamped t_k, and computes
+exactly what its core object computes from the same (decoded) inputs. The simulator is driven
+through the start/end handshake by a test node that stands in for the four control nodes.
+"""
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "scripts"))
+import quad_msgs_py.nodes  # noqa: E402,F401  (AMENT_PREFIX_PATH, ROS_DISTRO)
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.experimental import EventsExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+
+from launcher.domain import DomainLease  # noqa: E402
+from quad_msgs_py import codecs  # noqa: E402
+from quad_msgs_py.nodes import handshake as hs  # noqa: E402
+from quad_msgs_py.nodes.graph_node import rclpy_qos  # noqa: E402
+from quad_msgs_py.nodes.lockstep import TickSchedule  # noqa: E402
+from quad_msgs_py.parameters import ParameterError  # noqa: E402
+from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_TELEMETRY, CLOCK, CONTROL_NODES,  # noqa: E402
+                                 DELTA_HAT, DIAGNOSTICS, GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS,
+                                 MOTOR_CMD, MRAC_TELEMETRY, ODOM, REFERENCE, SIM_PARAMS, message_class)
+from quad_mrac.attitude_controller_template import AttitudeControllerParams  # noqa: E402
+from quad_mrac.attitude_controllers import make_attitude_controller  # noqa: E402
+from quad_mrac.flatness import FlatnessConverter, FlatnessParams  # noqa: E402
+from quad_mrac.motor_mixer import MotorMixer  # noqa: E402
+from quad_mrac.nodes.attitude_controller_node import AttitudeControllerNode  # noqa: E402
+from quad_mrac.nodes.flatness_converter_node import FlatnessConverterNode  # noqa: E402
+from quad_mrac.nodes.position_controller_node import PositionControllerNode  # noqa: E402
+from quad_mrac.nodes.trajectory_generator_node import TrajectoryGeneratorNode  # noqa: E402
+from quad_mrac.position_controller_template import PositionControllerParams  # noqa: E402
+from quad_mrac.position_controllers import make_position_controller  # noqa: E402
+from quad_mrac.trajectories import make_trajectory  # noqa: E402
+from quad_mrac.trajectory_template import TrajectoryParams  # noqa: E402
+from quad_sim import state as S  # noqa: E402
+from quad_sim.nodes.simulator_node import SimulatorNode  # noqa: E402
+from quad_sim.simulator import Simulator, SimulatorParams  # noqa: E402
+
+DiagnosticArray = message_class(DIAGNOSTICS.type)
+DiagnosticStatus = message_class(GRAPH_STATUS.type)
+SCHEDULE = TickSchedule(1000.0, 500.0)  # position ticks: even k
+TIMEOUT = 10.0  # s, for anything to arrive
+
+
+@pytest.fixture(scope="module")
+def ctx():
+    lease = DomainLease()
+    saved = {k: os.environ.get(k) for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE")}
+    os.environ.update(ROS_DOMAIN_ID=str(lease.id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    context = Context()
+    rclpy.init(context=context, args=["--ros-args", "-p", "use_sim_time:=true"])
+    yield context
+    rclpy.shutdown(context=context)
+    lease.release()
+    for k, v in saved.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+
+
+class Driver:
+    """A test node: raw publishers of a node's inputs, raw subscriptions to its outputs."""
+
+    def __init__(self, ctx, node, inputs, outputs) -> None:
+        self.node, self.ctx = node, ctx
+        self.me = Node("tester", context=ctx)
+        qos = rclpy_qos(GRAPH_QOS)
+        self.pub = {t.name: self.me.create_publisher(message_class(t.type), t.name, qos) for t in inputs}
+        self.got = {t.name: [] for t in outputs}
+        for t in outputs:
+            self.me.create_subscription(message_class(t.type), t.name, self.got[t.name].append, qos, raw=True)
+        self.executor = EventsExecutor(context=ctx)
+        self.executor.add_node(node)
+        self.executor.add_node(self.me)
+        self.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in self.pub.values())
+                        and all(self.me.count_publishers(t) >= 1 for t in self.got))
+
+    def spin_until(self, done, timeout=TIMEOUT) -> None:
+        import time
+        end = time.monotonic() + timeout
+        while not done():
+            assert time.monotonic() < end, "timed out"
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def spin_for(self, seconds: float) -> None:
+        import time
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+
+    def send(self, topic, data: bytes) -> None:
+        self.pub[topic.name].publish(data)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.me.destroy_node()
+
+
+def stamps(messages):
+    return [codecs.stamp_of(m) for m in messages]
+
+
+def odom_bytes(k, rng):
+    state = rng.normal(size=12) * 0.3
+    state[2] += 1.0
+    return codecs.OdometryEncoder().encode(SCHEDULE.stamp(k), state)
+
+
+def ref_bytes(k, rng):
+    ref = rng.normal(size=10) * 0.5
+    return codecs.ReferenceEncoder().encode(SCHEDULE.stamp(k), ref)
+
+
+def decoded_state(data):
+    out = np.empty(S.SIZE)
+    codecs.decode_odometry(data, out)
+    return out
+
+
+def decoded_ref(data):
+    out = np.empty(S.REF_SIZE)
+    codecs.decode_reference(data, out)
+    return out
+
+
+def test_position_controller_computes_position_ticks_from_inputs_of_their_stamp(ctx):
+    rng = np.random.default_rng(1)
+    rates = [Parameter("position_rate", value=500.0), Parameter("attitude_rate", value=1000.0)]
+    node = PositionControllerNode(context=ctx, parameter_overrides=rates)
+    d = Driver(ctx, node, (ODOM, REFERENCE), (ACCEL_CMD, DELTA_HAT, MRAC_TELEMETRY))
+    try:
+        odom = {k: odom_bytes(k, rng) for k in range(3)}
+        ref = {k: ref_bytes(k, rng) for k in (0, 2)}
+        d.send(REFERENCE, ref[2])  # early: waits for its tick
+        d.send(ODOM, odom[0])
+        d.spin_for(0.2)
+        assert d.got[ACCEL_CMD.name] == []  # odom alone is not a tick
+        d.send(REFERENCE, ref[0])
+        d.spin_until(lambda: len(d.got[ACCEL_CMD.name]) == 1)
+        d.send(ODOM, odom[1])  # not a position tick (decimation 2): ignored
+        d.send(ODOM, odom[2])
+        d.spin_until(lambda: len(d.got[MRAC_TELEMETRY.name]) == 2)
+        params = PositionControllerParams(position_rate=500.0)
+        core = make_position_controller(params)
+        for i, k in enumerate((0, 2)):
+            u = core.update(decoded_state(odom[k]), decoded_ref(ref[k])).copy()
+            got = np.empty(3)
+            codecs.decode_accel(d.got[ACCEL_CMD.name][i], got)
+            assert np.array_equal(got, u)
+            codecs.decode_vector3(d.got[DELTA_HAT.name][i], got)
+            assert np.array_equal(got, core.telemetry().delta_hat)
+        for topic in (ACCEL_CMD, DELTA_HAT, MRAC_TELEMETRY):
+            assert stamps(d.got[topic.name]) == [SCHEDULE.stamp(0), SCHEDULE.stamp(2)]
+        names, arrays = codecs.decode_joint_state(d.got[MRAC_TELEMETRY.name][1])
+        assert dict(zip(names, arrays["position"]))["x_ref.X"] == core.telemetry().x_ref[0]
+    finally:
+        d.close()
+
+
+def test_converter_waits_for_all_three_inputs_of_a_stamp(ctx):
+    rng = np.random.default_rng(2)
+    node = FlatnessConverterNode(context=ctx)
+    d = Driver(ctx, node, (ACCEL_CMD, ODOM, REFERENCE), (ATTITUDE_CMD,))
+    try:
+        u = np.array([0.4, -0.3, 9.5])
+        accel = codecs.Vector3Encoder(ACCEL_CMD.name, accel=True).encode(SCHEDULE.stamp(4), u)
+        odom, ref = odom_bytes(4, rng), ref_bytes(4, rng)
+        d.send(ACCEL_CMD, accel)
+        d.send(REFERENCE, ref)
+        d.spin_for(0.2)
+        assert d.got[ATTITUDE_CMD.name] == []
+        d.send(ODOM, odom)
+        d.spin_until(lambda: len(d.got[ATTITUDE_CMD.name]) == 1)
+        expected = FlatnessConverter(FlatnessParams()).convert(u, decoded_state(odom)[S.YAW], decoded_ref(ref)[S.REF_YAW])
+        got = np.empty(4)
+        codecs.decode_attitude_cmd(d.got[ATTITUDE_CMD.name][0], got)
+        assert np.array_equal(got, expected) and stamps(d.got[ATTITUDE_CMD.name]) == [SCHEDULE.stamp(4)]
+    finally:
+        d.close()
+
+
+def test_attitude_controller_holds_the_command_between_position_ticks(ctx):
+    rng = np.random.default_rng(3)
+    node = AttitudeControllerNode(context=ctx, parameter_overrides=[Parameter("position_rate", value=500.0)])
+    d = Driver(ctx, node, (ODOM, ATTITUDE_CMD), (MOTOR_CMD, ATTITUDE_TELEMETRY))
+    try:
+        command = np.array([0.05, -0.02, 0.7, 0.65])
+        enc = codecs.attitude_cmd_encoder()
+        enc.values["position"][:] = command
+        odom = {k: odom_bytes(k, rng) for k in range(2)}
+        d.send(ODOM, odom[0])  # a position tick: waits for its attitude command
+        d.spin_for(0.2)
+        assert d.got[MOTOR_CMD.name] == []
+        d.send(ATTITUDE_CMD, enc.encode(SCHEDULE.stamp(0)))
+        d.spin_until(lambda: len(d.got[MOTOR_CMD.name]) == 1)
+        d.send(ODOM, odom[1])  # between position ticks: computes at once with the held command
+        d.spin_until(lambda: len(d.got[ATTITUDE_TELEMETRY.name]) == 2)
+        params = AttitudeControllerParams()
+        core, mixer = make_attitude_controller(params), MotorMixer(params.rotor)
+        for i in range(2):
+            mixer.mix(command[S.ATT_THRUST], core.update(decoded_state(odom[i]), command))
+            speeds, thrusts = np.empty(4), np.empty(4)
+            codecs.decode_motor_cmd(d.got[MOTOR_CMD.name][i], speeds, thrusts)
+            assert np.array_equal(speeds, mixer.speeds) and np.array_equal(thrusts, mixer.thrusts)
+        for topic in (MOTOR_CMD, ATTITUDE_TELEMETRY):
+            assert stamps(d.got[topic.name]) == [SCHEDULE.stamp(0), SCHEDULE.stamp(1)]
+    finally:
+        d.close()
+
+
+def test_trajectory_generator_publishes_one_position_tick_ahead(ctx):
+    node = TrajectoryGeneratorNode(context=ctx, parameter_overrides=[Parameter("position_rate", value=500.0)])
+    d = Driver(ctx, node, (CLOCK,), (REFERENCE,))
+    try:
+        clock = codecs.ClockEncoder()
+        for k in range(4):
+            d.send(CLOCK, clock.encode(SCHEDULE.stamp(k)))
+        d.spin_until(lambda: len(d.got[REFERENCE.name]) == 3)
+        d.spin_for(0.1)
+        # position ticks 0, 2, 4: tick 0 on clock 0, tick 2 on clock 1, tick 4 on clock 3
+        assert stamps(d.got[REFERENCE.name]) == [SCHEDULE.stamp(k) for k in (0, 2, 4)]
+        traj = make_trajectory(TrajectoryParams(position_rate=500.0))
+        for k, data in zip((0, 2, 4), d.got[REFERENCE.name]):
+            ref = np.empty(10)
+            traj.sample(SCHEDULE.time(k), ref)
+            through = ref.copy()
+            through[S.REF_YAW] = decoded_ref(codecs.ReferenceEncoder().encode(0, ref))[S.REF_YAW]
+            assert np.array_equal(decoded_ref(data), through)
+        assert node.get_clock().now().nanoseconds == SCHEDULE.stamp(3)  # its clock follows /clock
+    finally:
+        d.close()
+
+
+class FakeGraph(Driver):
+    """Stands in for the four control nodes around the simulator: handshake reports, motor commands."""
+
+    def __init__(self, ctx, node) -> None:
+        super().__init__(ctx, node, (MOTOR_CMD,), (CLOCK, ODOM, ACCEL_TRUE, SIM_PARAMS))
+        self.status_pub = self.me.create_publisher(DiagnosticStatus, GRAPH_STATUS.name, rclpy_qos(HANDSHAKE_QOS))
+        self.me.create_subscription(DiagnosticStatus, GRAPH_STATUS.name, self._on_status, rclpy_qos(HANDSHAKE_QOS))
+        self.diagnostics = []
+        self.me.create_subscription(DiagnosticArray, DIAGNOSTICS.name, self.diagnostics.append, rclpy_qos(GRAPH_QOS))
+        self.phases = []
+
+    def report(self, phase: str, values_of) -> None:
+        for name in CONTROL_NODES:
+            self.status_pub.publish(codecs.new_status(name, phase, values_of(name)))
+
+    def _on_status(self, msg) -> None:
+        if msg.name == "simulator":
+            self.phases.append(msg.message)
+
+
+def test_simulator_ticks_only_after_the_handshake_and_reports_every_count(ctx):
+    sim_params = [Parameter("duration", value=0.004), Parameter("final_timeout", value=5.0)]
+    node = SimulatorNode(context=ctx, parameter_overrides=sim_params)
+    g = FakeGraph(ctx, node)
+    try:
+        g.spin_for(0.3)
+        assert g.got[ODOM.name] == [] and hs.RUNNING not in g.phases  # nobody reported: no tick 0
+        g.report(hs.READY, lambda name: {f"pub.{t.name}": "1" for t in GRAPH_TOPICS if t.publisher == name})
+        g.spin_until(lambda: len(g.got[ODOM.name]) == 1)
+        assert g.phases.count(hs.RUNNING) == 1
+        plant = Simulator(SimulatorParams(duration=0.004))
+        speeds = np.array([1500.0, 1510.0, 1490.0, 1505.0])
+        motor = codecs.motor_cmd_encoder()
+        motor.values["velocity"][:] = speeds
+        for k in range(4):
+            assert stamps(g.got[ODOM.name]) == [SCHEDULE.stamp(j) for j in range(k + 1)]
+            assert np.array_equal(decoded_state(g.got[ODOM.name][k]), plant.measured)
+            g.send(MOTOR_CMD, motor.encode(SCHEDULE.stamp(k)))
+            g.spin_until(lambda: len(g.got[ACCEL_TRUE.name]) == k + 1)
+            plant.step(speeds)
+            accel = np.empty(3)
+            codecs.decode_accel(g.got[ACCEL_TRUE.name][k], accel)
+            assert np.array_equal(accel, plant.accel_true) and codecs.stamp_of(g.got[ACCEL_TRUE.name][k]) == SCHEDULE.stamp(k)
+        g.spin_until(lambda: hs.END in g.phases)
+        assert len(g.got[ODOM.name]) == 4 and stamps(g.got[CLOCK.name]) == stamps(g.got[ODOM.name])
+        assert node.get_clock().now().nanoseconds == SCHEDULE.stamp(3)
+        g.report(hs.FINAL, lambda name: hs.final_values({t.name: 7 for t in GRAPH_TOPICS if t.publisher == name}, 4, 1e-4, 5e-5))
+        g.spin_until(lambda: node.finished)
+        g.spin_until(lambda: any(codecs.decode_run_status(m).status == "done" for m in g.diagnostics))
+        run = codecs.decode_run_status(g.diagnostics[-1])
+        assert run.status == "done" and run.ticks == 4 and node.exit_code == 0
+        assert run.published["/clock"] == 4 and run.published["/quad/odom"] == 4 and run.published["/quad/accel_true"] == 4
+        assert run.published["/quad/sim/params"] == len(g.got[SIM_PARAMS.name]) == 1
+        assert run.published["/quad/motor_cmd"] == 7 and run.published["/diagnostics"] == len(g.diagnostics)
+        assert {s.name for s in g.diagnostics[-1].status} == {"simulator", *CONTROL_NODES}
+    finally:
+        g.close()
+
+
+def test_simulator_aborts_naming_the_input_it_waited_for(ctx):
+    params = [Parameter("input_timeout", value=0.3), Parameter("final_timeout", value=0.2)]
+    node = SimulatorNode(context=ctx, parameter_overrides=params)
+    g = FakeGraph(ctx, node)
+    try:
+        g.report(hs.READY, lambda name: {f"pub.{t.name}": "1" for t in GRAPH_TOPICS if t.publisher == name})
+        g.spin_until(lambda: len(g.got[ODOM.name]) == 1)
+        motor = codecs.motor_cmd_encoder()
+        motor.values["velocity"][:] = 1500.0
+        g.send(MOTOR_CMD, motor.encode(SCHEDULE.stamp(0)))  # tick 0 answered, tick 1 never
+        g.spin_until(lambda: node.finished, timeout=5.0)
+        g.spin_until(lambda: g.diagnostics and codecs.decode_run_status(g.diagnostics[-1]).status == "aborted")
+        run = codecs.decode_run_status(g.diagnostics[-1])
+        assert "no /quad/motor_cmd for tick 1 (t = 0.001 s) within 0.3 s" in run.reason
+        assert "no final counts from" in run.reason and run.published["/quad/motor_cmd"] == -1
+        assert node.exit_code == 3 and run.ticks == 1
+    finally:
+        g.close()
+
+
+@pytest.mark.parametrize("name,value,needle", [
+    ("mode", "fuzzy", "baseline | case1 | case2 | pid | pid_nn"),
+    ("position_rate", 300.0, "attitude_rate (1000.0) divided by a whole number"),
+    ("nn.hiden", 5, "one of the declared parameters"),
+])
+def test_a_bad_parameter_stops_the_node_naming_it(ctx, name, value, needle):
+    with pytest.raises(ParameterError) as err:
+        PositionControllerNode(context=ctx, parameter_overrides=[Parameter(name, value=value)])
+    text = str(err.value)
+    assert text.startswith("position_controller: parameter") and f"'{name}'" in text and needle in text
