@@ -119,7 +119,7 @@ def test_nn_integrates_a_constant_error_the_right_way():
     _step(ws)  # x_ref(0) = x_p(0)
     u0 = ws["u"][2]
     for _ in range(200):
-        ws["x_ref"][4:6] = (0.5, 0.0)  # hold the reference-model altitude above the vehicle
+        ws["x_ref_next"][4:6] = (0.5, 0.0)  # hold the reference-model altitude above the vehicle
         _step(ws)
     assert ws["delta"][2] < 0.0 and ws["u"][2] > u0
     assert ws["norms"][0] > 0.0
@@ -158,3 +158,18 @@ def test_case2_initial_gains(initial, expected_nonzero):
         np.testing.assert_allclose(theta.T, np.hstack([np.kron(np.eye(3), [[-25.0, -11.0]]),
                                                        25.0 * np.eye(3)]), atol=1e-12)
     assert ws["gains"][ADAPT_THETA] == 1.0
+
+
+def test_telemetry_x_ref_is_the_value_this_step_used():
+    """X_REF shows x_ref_k (e_ref_k = x_p,k - x_ref_k); the integrated x_ref_k+1 waits in X_REF_NEXT."""
+    ws = _law(nn=False)
+    ws["x_p"][:] = 0.0
+    ws["r"][:] = (1.0, 0.0, 1.1)
+    _step(ws)
+    np.testing.assert_array_equal(ws["x_ref"], 0.0)  # x_ref(0) = x_p(0)
+    ws["x_p"][:] = 0.3
+    _step(ws)
+    np.testing.assert_array_equal(ws["e_ref"], ws["x_p"] - ws["x_ref"])
+    a, b = reference_model_matrices(5.0, 1.1)
+    np.testing.assert_allclose(ws["x_ref_next"], ws["x_ref"] + 1e-3 * (a @ ws["x_ref"] + b @ ws["r"]),
+                               rtol=1e-12, atol=1e-15)

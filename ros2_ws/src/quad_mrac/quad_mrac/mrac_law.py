@@ -22,8 +22,8 @@ from quad_mrac.reference_model import linear_step, reference_model_matrices
 
 # MRAC fields after the shared head (quad_mrac.controller_workspace), in declaration order.
 (X_P, R, A_REF, B_REF, P, B_SGN, V, W, X_NN, Z, S, DS, G, EPB, SCRATCH, GAINS, U_BASE,
- U) = range(N_SHARED, N_SHARED + 18)
-N_MRAC_FIELDS = N_SHARED + 18  # a law with extra fields (PID + NN, attitude) adds them from here
+ U, X_REF_NEXT) = range(N_SHARED, N_SHARED + 19)
+N_MRAC_FIELDS = N_SHARED + 19  # a law with extra fields (PID + NN, attitude) adds them from here
 NN_INPUTS_WITH_CONTROL = 12  # N1 of Case I: u_x, u_y, u_z, roll, pitch, yaw, u, v, w, p, q, r
 NN_INPUTS_WITHOUT_CONTROL = 9  # N1 of Case II
 # GAINS entries (flags are 0.0 / 1.0)
@@ -78,12 +78,15 @@ def adapt_gains(theta: np.ndarray, x_p: np.ndarray, r: np.ndarray, epb: np.ndarr
 def mrac_step(buf: np.ndarray, lay: np.ndarray) -> None:
     """The whole step of the module docstring on a mrac_workspace; X_P, R and X_NN (entries
     1..) must already hold this step's inputs (and U_BASE with an external baseline).
-    x_ref(0) is the first measured x_p."""
+    x_ref(0) is the first measured x_p. X_REF holds x_ref of this step (what e_ref uses, and what
+    telemetry shows); X_REF_NEXT the reference model's state integrated to the next step."""
     x_p, r, x_ref = view1(buf, lay, X_P), view1(buf, lay, R), view1(buf, lay, X_REF)
+    x_next = view1(buf, lay, X_REF_NEXT)
     gains = view1(buf, lay, GAINS)
     if gains[STARTED] == 0.0:
-        x_ref[:] = x_p
+        x_next[:] = x_p
         gains[STARTED] = 1.0
+    x_ref[:] = x_next
     theta, epb = view2(buf, lay, THETA), view1(buf, lay, EPB)
     u_base, delta, u = view1(buf, lay, U_BASE), view1(buf, lay, DELTA), view1(buf, lay, U)
     error_projection(x_p, x_ref, view2(buf, lay, P), view2(buf, lay, B_SGN), view1(buf, lay, E_REF), epb)
@@ -103,7 +106,7 @@ def mrac_step(buf: np.ndarray, lay: np.ndarray) -> None:
         u[k] = u_base[k] - delta[k]
     if gains[ADAPT_THETA] != 0.0:
         adapt_gains(theta, x_p, r, epb, gains[GAMMA_THETA], gains[SIGMA_THETA], gains[DT])
-    linear_step(x_ref, view2(buf, lay, A_REF), view2(buf, lay, B_REF), r, gains[DT],
+    linear_step(x_next, view2(buf, lay, A_REF), view2(buf, lay, B_REF), r, gains[DT],
                 view1(buf, lay, SCRATCH))
 
 
@@ -150,7 +153,7 @@ def mrac_workspace(setup: MracSetup, extra: tuple = ()) -> Workspace:
             ("v", v0.shape, v0), ("w", w0.shape, w0), ("x_nn", x_nn0.shape, x_nn0),
             ("z", (h,), None), ("s", (h + 1,), None), ("ds", (h,), None), ("g", (h,), None),
             ("epb", (n,), None), ("scratch", (2 * n,), None), ("gains", gains.shape, gains),
-            ("u_base", (n,), None), ("u", (n,), None), *extra):
+            ("u_base", (n,), None), ("u", (n,), None), ("x_ref_next", (2 * n,), None), *extra):
         ws.add(name, shape, value)
     return ws.build()
 

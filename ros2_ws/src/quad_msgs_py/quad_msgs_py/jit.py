@@ -5,8 +5,33 @@ A 1 kHz lockstep leaves tens of microseconds per tick for all the maths; numpy's
 ``cache=True`` keeps the compiled code next to the sources, so only the first process compiles.
 Strict IEEE semantics (no fastmath) keep the offline runner and the node graph bit-identical.
 """
+import hashlib
+import importlib.util
+import os
+import sys
+from pathlib import Path
+
 import numpy as np
+import numba
 from numba import njit, types
+
+
+def _cache_dir() -> str:
+    """numba keys a cached kernel on its own file only: a kernel that inlines one from another
+    module keeps stale machine code when that module changes (memory layouts included). So the
+    cache lives in a directory named after a hash of all three packages' sources; any edit starts a
+    fresh one. Inside the environment (sys.prefix), out of the source tree."""
+    digest = hashlib.sha256()
+    for package in ("quad_msgs_py", "quad_sim", "quad_mrac"):
+        spec = importlib.util.find_spec(package)  # locates the package without importing it
+        for location in spec.submodule_search_locations if spec else ():
+            for path in sorted(Path(location).rglob("*.py")):
+                digest.update(path.read_bytes())
+    return str(Path(sys.prefix) / "var" / "quad_mrac_numba" / digest.hexdigest()[:16])
+
+
+if not os.environ.get("NUMBA_CACHE_DIR"):
+    numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"] = _cache_dir()
 
 kernel = njit(cache=True, nogil=True)
 

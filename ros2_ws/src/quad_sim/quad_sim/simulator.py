@@ -35,7 +35,9 @@ class SimulatorParams:
     initial_position: tuple[float, ...] = spec((1.0, 0.0, 0.0), length=3)  # X, Y, Z at t = 0 [m]; ours: X_d(0) of the figure eight
     initial_yaw: float = spec(0.0)  # yaw at t = 0 [rad]; ours
     # Clamp rotor speeds to [speed_min, speed_max] of vehicle.rotor (the Mambo's range); False = ideal
-    # rotors (any non-negative speed). Ours: the article does not say.
+    # rotors (any non-negative speed). Ours: the article does not say. The attitude controller's
+    # mixer clamps its command to attitude_controller.rotor's range on its own: for ideal rotors
+    # widen that range too.
     rotor_limits: bool = spec(True)
     # Divergence (status "diverged"): a non-finite state, a tilt over max_tilt_deg, or Z below
     # min_altitude. Ours (DESIGN.md).
