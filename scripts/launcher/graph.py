@@ -116,6 +116,9 @@ def child_environment(domain_id: int, log_dir: Path, extra: dict[str, str] | Non
         env.pop(key, None)
     env.update(AMENT_PREFIX_PATH=sys.prefix, ROS_DISTRO="jazzy", ROS_DOMAIN_ID=str(domain_id),
                ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
+               # synchronous publication: the writer delivers in the publishing thread; asynchronous
+               # (a FastDDS thread) made the bare ring 40 % slower here (scripts/bench_graph.py --dds)
+               RMW_FASTRTPS_PUBLICATION_MODE="SYNCHRONOUS",
                PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0", ROS_LOG_DIR=str(log_dir))
     env.update(extra or {})
     return env

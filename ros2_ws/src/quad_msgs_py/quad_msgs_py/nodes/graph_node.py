@@ -22,7 +22,7 @@ from quad_msgs_py.codecs import DiagnosticStatus, new_status, status_values
 from quad_msgs_py.nodes import handshake as hs
 from quad_msgs_py.nodes.lockstep import TickInputs, TickSchedule
 from quad_msgs_py.nodes.parameters import declare_parameters
-from quad_msgs_py.topics import (CLOCK, GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS, SIMULATOR, QosSpec, Topic,
+from quad_msgs_py.topics import (CLOCK, CONTROL_NODES, GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS, SIMULATOR, QosSpec, Topic,
                                  message_class)
 
 _GRAPH_TOPIC_NAMES = frozenset(t.name for t in GRAPH_TOPICS)
@@ -48,6 +48,15 @@ def endpoint_counts(node: Node) -> dict[str, int]:
             key = hs.MATCHED + sub.topic_name
             out[key] = min(out.get(key, 1 << 30), sub.get_publisher_count())
     return out
+
+
+def start_blockers(node: Node, handshake: "Handshake", expect_recorder: bool) -> list[str]:
+    """What keeps the simulator ``node`` from starting tick 0 (handshake.start_blockers on the
+    reports received, its own endpoints and the subscriptions the graph shows)."""
+    reports = {name: values for name, (phase, values) in handshake.reports.items() if phase == hs.READY}
+    reports[node.get_name()] = {k: str(v) for k, v in endpoint_counts(node).items()}
+    graph = {t.name: [i.node_name for i in node.get_subscriptions_info_by_topic(t.name)] for t in GRAPH_TOPICS}
+    return hs.start_blockers(reports, CONTROL_NODES, graph, expect_recorder)
 
 
 class Handshake:

@@ -24,12 +24,11 @@ import numpy as np
 
 from quad_msgs_py import codecs
 from quad_msgs_py.nodes import handshake as hs
-from quad_msgs_py.nodes.graph_node import STEADY, GraphNode, Handshake, endpoint_counts, rclpy_qos
-from quad_msgs_py.nodes.lockstep import TickSchedule
+from quad_msgs_py.nodes.graph_node import STEADY, GraphNode, Handshake, rclpy_qos, start_blockers
 from quad_msgs_py.nodes.runner import node_main
 from quad_msgs_py.parameters import spec
-from quad_msgs_py.topics import (ACCEL_TRUE, CLOCK, CONTROL_NODES, DIAGNOSTICS, GRAPH_QOS, GRAPH_TOPICS,
-                                 MOTOR_CMD, ODOM, SIM_PARAMS, SIMULATOR)
+from quad_msgs_py.topics import (ACCEL_TRUE, CLOCK, CONTROL_NODES, DIAGNOSTICS, GRAPH_QOS, MOTOR_CMD, ODOM,
+                                 SIM_PARAMS, SIMULATOR)
 from quad_sim.simulator import DONE, RUNNING, Simulator, SimulatorParams
 from rclpy.clock import Clock
 from rclpy.duration import Duration
@@ -57,7 +56,6 @@ class SimulatorNode(GraphNode):
         self.sim_params, self.node_params = self.params
         self.sim = Simulator(self.sim_params)
         Simulator(self.sim_params).step(np.zeros(4))  # warm-up
-        self.schedule = TickSchedule(self.sim_params.attitude_rate)
         self._clock_pub, self._odom = self.publisher(CLOCK), self.publisher(ODOM)
         self._accel_true, self._sim_params = self.publisher(ACCEL_TRUE), self.publisher(SIM_PARAMS)
         self._diagnostics = self.create_publisher(codecs.DiagnosticArray, DIAGNOSTICS.name, rclpy_qos(GRAPH_QOS))
@@ -89,10 +87,7 @@ class SimulatorNode(GraphNode):
             self._try_finish()
 
     def start_blockers(self) -> list[str]:
-        reports = {name: values for name, (phase, values) in self.handshake.reports.items() if phase == hs.READY}
-        reports[SIMULATOR] = {k: str(v) for k, v in endpoint_counts(self).items()}
-        graph = {t.name: [i.node_name for i in self.get_subscriptions_info_by_topic(t.name)] for t in GRAPH_TOPICS}
-        return hs.start_blockers(reports, CONTROL_NODES, graph, self.node_params.expect_recorder)
+        return start_blockers(self, self.handshake, self.node_params.expect_recorder)
 
     def _try_start(self) -> None:
         if self.phase != "waiting" or self.start_blockers():
