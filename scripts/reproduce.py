@@ -98,22 +98,19 @@ def world_velocity(state: np.ndarray) -> np.ndarray:
 
 
 def controller_error(series: TimeSeries) -> np.ndarray:
-    """(n, 6) e_ref = x_p - x_ref as the position controller formed it at tick k.
-
-    Row k of series.x_ref holds the reference-model state after tick k's Euler step (x_ref of k+1),
-    and x_ref(0) is the first measured x_p (quad_mrac.mrac_law.mrac_step)."""
+    """(n, 6) e_ref = x_p - x_ref as the position controller formed it at tick k (row k of
+    series.x_ref is the x_ref tick k used; quad_mrac.mrac_law.mrac_step)."""
     v = world_velocity(series.state)
     x_p = np.column_stack([series.state[:, S.X], v[:, 0], series.state[:, S.Y], v[:, 1],
                            series.state[:, S.Z], v[:, 2]])
-    x_ref = np.vstack([x_p[:1], series.x_ref[:-1]])
-    return x_p - x_ref
+    return x_p - series.x_ref
 
 
 def model_lag_ise(f: Flight) -> float:
     """ISE over the eight of the reference model's X, Y (x_ref of each tick) against r [m^2 s]: what
     (12) alone costs, whatever the controller does."""
-    eight = f.mask(*XY_WINDOW)[1:]  # ticks 1..n-1: row k - 1 of series.x_ref is x_ref of tick k
-    return ise(f.series.x_ref[:-1][eight][:, [0, 2]] - f.series.reference[1:][eight, 0:2], f.dt)
+    eight = f.mask(*XY_WINDOW)
+    return ise(f.series.x_ref[eight][:, [0, 2]] - f.series.reference[eight, 0:2], f.dt)
 
 
 def ise(err: np.ndarray, dt: float) -> float:
@@ -586,16 +583,6 @@ class Reproduction:
                       "xy_ise_ref baseline -> case1", "its reduction [%]", "ISE(x_ref - r), the reference model's own lag"],
                      rows)
 
-    def xref_alignment(self) -> str:
-        rows = []
-        for name in ("case1", "case2_zero", "case2_baseline", "baseline"):
-            f = self.main["paper_T10.yaml"][name]
-            aligned = ise(controller_error(f.series)[f.mask(*XY_WINDOW)][:, [0, 2]], f.dt)
-            logged = f.metrics["xy_ise_ref"]
-            rows.append([name, f"{logged:.4f}", f"{aligned:.4f}", f"{100 * (logged / aligned - 1):+.1f}"])
-        return table(["paper_T10.yaml", "xy_ise_ref (metrics.json)", "with x_ref of the same tick", "difference [%]"],
-                     rows)
-
     # -- yaw -----------------------------------------------------------------------------------
     def yaw_block(self) -> str:
         rows = []
@@ -915,7 +902,6 @@ class Reproduction:
         b["nn_ablations"] = self.nn_ablations()
         b["case2_sign"] = self.case2_block()
         b["attitude"] = self.attitude_block()
-        b["xref_alignment"] = self.xref_alignment()
         b["claims"] = self.claims()  # last: it reads the yaw runs
         self.figures["z_T10.png"] = self.plot_z
 

@@ -77,20 +77,20 @@ TRUE_MODEL = ("position_controller.nominal_mass=0.063", "flatness_converter.nomi
 
 
 def position_error_to_x_ref(s: TimeSeries) -> np.ndarray:
-    """(n - 1, 3) X, Y, Z minus x_ref of the same tick (row k of x_ref is the model after tick k)."""
-    return s.state[1:, S.X:S.Z + 1] - s.x_ref[:-1, 0::2]
+    """(n, 3) X, Y, Z minus x_ref of the same tick."""
+    return s.state[:, S.X:S.Z + 1] - s.x_ref[:, 0::2]
 
 
 def test_baseline_follows_x_ref_when_the_controller_knows_the_true_mass():
     metrics, s = experiment("baseline", *TRUE_MODEL, duration=10.0)
     assert metrics["status"] == "done"
-    e = position_error_to_x_ref(s)[window(s, 1.0, 10.0)[1:]]
+    e = position_error_to_x_ref(s)[window(s, 1.0, 10.0)]
     # measured max |e|: X 1.4 mm, Y 16 mm (the attitude loop's ~80 ms lag on the eight's Y
     # acceleration), Z 10 mm; 3 cm leaves a 2x margin
     assert np.abs(e).max() < 0.03
     # the same measure with the article's m_bar = m / 2.4: the steady Z error of (17) alone
     _, nominal = experiment("baseline", "trajectory_generator.yaw=0.0", duration=10.0)
-    assert np.abs(position_error_to_x_ref(nominal)[window(nominal, 1.0, 10.0)[1:], 2]).max() > 0.5
+    assert np.abs(position_error_to_x_ref(nominal)[window(nominal, 1.0, 10.0), 2]).max() > 0.5
 
 
 # The article's claims that hold at T = 10 s (docs/reproduction.md), with margins on the measurement.
