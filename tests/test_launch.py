@@ -156,3 +156,16 @@ def test_ctrl_c_stops_everything_and_the_bag_is_closed(tmp_path):
     counts = BagReader(out / "bag").counts()  # closed: a complete, readable bag
     assert counts["/quad/odom"] == m["published"]["/quad/odom"] > 0
     assert_gone([p.pid for p in children])
+
+
+def test_even_a_killed_launcher_leaves_no_process(tmp_path):
+    out = tmp_path / "orphans"
+    proc = start("--no-bag", "--duration", "60", "--out", str(out), "--composed")
+    wait_for_ticks(out, "graph.log")
+    children = descendants(proc)
+    proc.kill()  # SIGKILL: no chance to stop anything
+    proc.wait()
+    deadline = time.monotonic() + 15
+    while time.monotonic() < deadline and any(psutil.pid_exists(p.pid) for p in children):
+        time.sleep(0.2)
+    assert_gone([p.pid for p in children])

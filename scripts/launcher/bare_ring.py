@@ -53,6 +53,9 @@ _BYTES = {  # one message of each layout, sent as is
 }
 
 
+STALL_TIMEOUT = 20.0  # s (discovery included)
+
+
 class RingNode(GraphNode):
     """One node of the ring (its name says which)."""
 
@@ -69,6 +72,8 @@ class RingNode(GraphNode):
                 self.subscribe(topic, getattr(self, f"_on_{topic.name.rsplit('/', 1)[1]}", lambda data: None))
         if name == SIMULATOR:
             self._timer = self.create_timer(0.02, self._try_start)
+            self._seen, self._stalled = -1, time.monotonic()
+            self.create_timer(1.0, self._watchdog)
 
     def _send(self, topic) -> None:
         self._out[topic.name].publish(_BYTES[topic.name])
@@ -134,6 +139,15 @@ class RingNode(GraphNode):
         self._started = time.perf_counter()
         self._tick()
 
+    def _watchdog(self) -> None:
+        """A ring that stops moving (a node died) ends instead of hanging."""
+        if self._k != self._seen:
+            self._seen, self._stalled = self._k, time.monotonic()
+        elif time.monotonic() - self._stalled > STALL_TIMEOUT and not self.finished:
+            print(json.dumps({"error": f"no tick for {STALL_TIMEOUT} s at tick {self._k}"}), flush=True)
+            self.handshake.send(hs.END, {"status": "aborted"})
+            self.finished, self.exit_code = True, 3
+
     def _end(self) -> None:
         wall = time.perf_counter() - self._started
         print(json.dumps({"ticks": self._k, "wall_s": wall, "rate": self._k / wall}), flush=True)
@@ -166,7 +180,7 @@ def main() -> int:
         executor = EventsExecutor()
         for node in nodes + recorder:
             executor.add_node(node)
-        code = spin_until_finished(executor, nodes, stop)
+        code = spin_until_finished(executor, nodes, stop) or max(n.exit_code for n in nodes)
         for node in nodes:
             node.handshake.flush(1.0)
         for node in recorder:  # the ring has no final status: close the bag now

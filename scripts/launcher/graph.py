@@ -19,6 +19,7 @@ from typing import Any, Iterable
 import yaml
 
 from quad_msgs_py.nodes.parameters import combined, params_from_flat
+from quad_msgs_py.nodes.runner import LAUNCHER_PID
 from quad_msgs_py.parameters import ConfigError, ParameterError, WILDCARD, load_params_file, node_params, parse_override
 from quad_msgs_py.topics import (ATTITUDE_CONTROLLER, FLATNESS_CONVERTER, POSITION_CONTROLLER, RECORDER, SIMULATOR,
                                  TRAJECTORY_GENERATOR)
@@ -120,6 +121,7 @@ def child_environment(domain_id: int, log_dir: Path, extra: dict[str, str] | Non
                # (a FastDDS thread) made the bare ring 40 % slower here (scripts/bench_graph.py --dds)
                RMW_FASTRTPS_PUBLICATION_MODE="SYNCHRONOUS",
                PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0", ROS_LOG_DIR=str(log_dir))
+    env[LAUNCHER_PID] = str(os.getpid())  # children stop if this process disappears
     env.update(extra or {})
     return env
 

@@ -7,6 +7,7 @@ stops at construction: its ParameterError is printed as one line and the exit co
 """
 from __future__ import annotations
 
+import os
 import signal
 import sys
 import time
@@ -22,13 +23,23 @@ from quad_msgs_py.parameters import ConfigError, ParameterError
 EXIT_PARAMETERS = 2
 
 
+LAUNCHER_PID = "QUAD_MRAC_LAUNCHER_PID"  # set by scripts/launch.py for its children
+
+
 class StopSignals:
-    """Records SIGINT / SIGTERM instead of raising (installed by ``__init__``)."""
+    """Records SIGINT / SIGTERM instead of raising (installed by ``__init__``); a process started by
+    the launcher also stops (as on SIGTERM) when the launcher is gone, so none is left behind even
+    if the launcher is killed outright."""
 
     def __init__(self) -> None:
         self.received: list[int] = []
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda number, frame: self.received.append(number))
+        self._launcher = int(os.environ.get(LAUNCHER_PID, "0"))
+
+    def check_launcher(self) -> None:
+        if self._launcher and not self.received and os.getppid() != self._launcher:
+            self.received.append(signal.SIGTERM)
 
     @property
     def name(self) -> str:
@@ -43,6 +54,7 @@ def spin_until_finished(executor, nodes: Sequence, stop: StopSignals, grace: flo
     never = Future()  # spin_until_future_complete runs callbacks back to back: ~30 % less per hop
     while not all(n.finished for n in nodes):  # than a spin_once loop (EventsExecutor, measured)
         executor.spin_until_future_complete(never, timeout_sec=0.05)
+        stop.check_launcher()
         if stop.received and deadline is None:
             deadline = time.monotonic() + grace
             for node in nodes:
