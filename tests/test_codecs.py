@@ -219,11 +219,12 @@ def test_start_waits_for_every_node_and_every_match():
 
 
 def test_final_counts_name_every_graph_topic():
-    finals = {SIMULATOR: {"published./clock": "10", "published./quad/odom": "10"},
-              "attitude_controller": final_values({"/quad/motor_cmd": 10}, 10, 0.001, 0.0002)}
+    finals = {SIMULATOR: {"published./clock": "10", "published./quad/odom": "10", "published./diagnostics": "3"},
+              "attitude_controller": final_values({"/quad/motor_cmd": 10, "/diagnostics": 2}, 10, 0.001, 0.0002)}
     counts, missing = published_counts(finals)
     assert set(counts) == {t.name for t in GRAPH_TOPICS}
     assert counts["/clock"] == 10 and counts["/quad/motor_cmd"] == 10 and counts["/quad/accel_cmd"] == -1
+    assert counts["/diagnostics"] == 5  # every node that published there
     assert missing == ["flatness_converter", "position_controller", "trajectory_generator"]
     assert finals["attitude_controller"]["compute_mean_us"] == pytest.approx(100.0)
 

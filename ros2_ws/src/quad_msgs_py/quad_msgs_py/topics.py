@@ -69,8 +69,9 @@ DELTA_HAT = Topic("/quad/mrac/delta_hat", "geometry_msgs/msg/Vector3Stamped", PO
 MRAC_TELEMETRY = Topic("/quad/mrac/telemetry", "sensor_msgs/msg/JointState", POSITION_CONTROLLER, ())
 ATTITUDE_TELEMETRY = Topic("/quad/attitude/telemetry", "sensor_msgs/msg/JointState", ATTITUDE_CONTROLLER, ())
 SIM_PARAMS = Topic("/quad/sim/params", "sensor_msgs/msg/JointState", SIMULATOR, ())
-# Only the simulator publishes here: its periodic progress and, at the end, the run status with the
-# published counts of every node (collected through the handshake), see quad_msgs_py.nodes.handshake.
+# The simulator publishes here its periodic progress and, at the end, the run status with the
+# published counts of every node (collected through the handshake, see quad_msgs_py.nodes.handshake);
+# another node that publishes here counts it with GraphNode.publisher(DIAGNOSTICS) like any topic.
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", SIMULATOR, ())
 
 GRAPH_TOPICS = (CLOCK, ODOM, REFERENCE, ACCEL_CMD, ATTITUDE_CMD, MOTOR_CMD, ACCEL_TRUE, DELTA_HAT,

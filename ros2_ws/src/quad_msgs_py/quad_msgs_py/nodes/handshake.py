@@ -66,13 +66,13 @@ def final_values(published: Mapping[str, int], ticks: int, compute_s: float, com
 
 def published_counts(finals: Mapping[str, Mapping[str, str]]) -> tuple[dict[str, int], list[str]]:
     """Every graph topic's published count from the nodes' ``final`` reports (the simulator's own
-    included): {topic: n}, -1 where the publishing node did not report, and the missing nodes."""
+    included), summed over the nodes that report one (a node may publish on /diagnostics too):
+    {topic: n}, -1 where the topic's own publisher did not report, and the missing nodes."""
     counts, missing = {}, set()
     for topic in GRAPH_TOPICS:
-        report = finals.get(topic.publisher)
-        if report is None:
+        if topic.publisher not in finals:
             counts[topic.name] = -1
             missing.add(topic.publisher)
         else:
-            counts[topic.name] = int(report.get(PUBLISHED + topic.name, 0))
+            counts[topic.name] = sum(int(r.get(PUBLISHED + topic.name, 0)) for r in finals.values())
     return counts, sorted(missing)
