@@ -3,7 +3,7 @@
 
 For each layout (composed: one process; processes: one per node) and each loop-rate pair, in one
 sitting: the bare ring (scripts/launcher/bare_ring.py: the same hops and messages, no work), the
-graph on the article's scenario (scripts/launch.py, config/paper.yaml, 65 s), the ring again;
+graph on the article's scenario (scripts/launch.py, config/paper_T10.yaml, 65 s), the ring again;
 prints the graph's real-time factor, its tick rate against the ring's (the mean of the two ring
 runs), and each node's mean compute time per tick (decode, core maths, encode; without publishing).
 The recorder is on unless --no-recorder. --dds adds ring runs under FastDDS variants (transports,
@@ -69,20 +69,24 @@ def ring(layout: str, ticks: int, position_rate: float, recorder: bool, work: Pa
     return result["rate"]
 
 
-def graph(layout: str, duration: float, position_rate: float, recorder: bool, work: Path) -> dict:
+def graph(layout: str, config: str, duration: float, position_rate: float, recorder: bool, work: Path) -> dict:
     """The graph's status.json and metrics.json of one launch.py run."""
     out = work / f"graph_{layout}_{int(position_rate)}_{time.monotonic_ns()}"
-    cmd = [sys.executable, str(ROOT / "scripts" / "launch.py"), "--duration", str(duration), "--out", str(out),
+    cmd = [sys.executable, str(ROOT / "scripts" / "launch.py"), "--config", config, "--duration", str(duration),
+           "--out", str(out),
            "--set", f"/**.position_rate={position_rate}", *(["--composed"] if layout == "composed" else []),
            *([] if recorder else ["--no-bag"])]
     res = subprocess.run(cmd, capture_output=True, text=True)
-    if res.returncode != 0:
+    if not (out / "status.json").is_file():  # a diverged run still measures the graph
         raise RuntimeError(f"launch.py failed ({res.returncode}): {res.stderr[-2000:]}")
     return {"status": json.loads((out / "status.json").read_text()), "metrics": json.loads((out / "metrics.json").read_text())}
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    # config/paper.yaml's 1 s figure eight diverges at 6.1 s (the printed period is infeasible for the
+    # Mambo); its 10 s-period twin flies all 65 s with the same loops and the same messages.
+    ap.add_argument("--config", default=str(ROOT / "config" / "paper_T10.yaml"), help="the scenario")
     ap.add_argument("--duration", type=float, default=65.0, help="simulated time of each graph run [s]")
     ap.add_argument("--ring-ticks", type=int, default=20000, help="ticks of each bare-ring run")
     ap.add_argument("--layouts", nargs="+", default=["composed", "processes"], choices=["composed", "processes"])
@@ -97,7 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         for layout in args.layouts:
             for attitude_rate, position_rate in RATES:
                 before = ring(layout, args.ring_ticks, position_rate, recorder, work)
-                run = graph(layout, args.duration, position_rate, recorder, work)
+                run = graph(layout, args.config, args.duration, position_rate, recorder, work)
                 after = ring(layout, args.ring_ticks, position_rate, recorder, work)
                 status = run["status"]
                 rate = status["ticks"] / status["wall_s"]

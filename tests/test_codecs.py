@@ -167,7 +167,6 @@ def test_stamps_identify_ticks_exactly():
     assert codecs.stamp_of(codecs.ClockEncoder().encode(stamps[4321])) == stamps[4321]
     assert schedule.decimation == 5 and schedule.time(7) == 7 * (1.0 / 1000.0)
     assert [k for k in range(12) if schedule.is_position_tick(k)] == [0, 5, 10]
-    assert schedule.next_position_tick(6) == 10 and schedule.next_position_tick(10) == 10
     with pytest.raises(ParameterError, match="position_rate.*divided by a whole number"):
         TickSchedule(1000.0, 300.0, "attitude_controller")
 
@@ -179,16 +178,18 @@ def test_stamped_inputs_wait_for_every_topic_of_a_stamp():
     assert inputs.take(1, ("odom", "ref")) is None
     inputs.put("odom", 1, b"o1")
     assert inputs.take(1, ("odom", "ref")) == [b"o1", b"r1"]
-    assert inputs.pending() == {"odom": [], "ref": [2]}
     with pytest.raises(ValueError, match="after tick"):
         inputs.put("odom", 1, b"late")
     with pytest.raises(ValueError, match="two messages"):
         inputs.put("ref", 2, b"again")
+    inputs.put("odom", 2, b"o2")
+    assert inputs.take(2, ("odom", "ref")) == [b"o2", b"r2"]  # the early one waited for its tick
     inputs.put("odom", 3, b"o3")
-    inputs.put("odom", 4, b"o4")
-    inputs.put("odom", 5, b"o5")
+    assert inputs.take(3, ("odom",)) == [b"o3"]  # a tick that needs odometry only
+    for k in (4, 5, 6):
+        inputs.put("odom", k, b"o")
     with pytest.raises(ValueError, match="an input is missing"):
-        inputs.put("odom", 6, b"o6")
+        inputs.put("odom", 7, b"o7")
 
 
 def _ready_reports():

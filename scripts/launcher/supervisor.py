@@ -1,7 +1,7 @@
 """Child processes of a run: each in its own process group, output logged and forwarded, stopped
 with SIGINT, then SIGTERM, then SIGKILL, and no process left behind in any case.
 
-The simulator prints ``[simulator] progress t=... ticks=... n_ticks=... rtf=...`` lines; the
+The simulator prints ``[simulator] progress t=... t_end=... ticks=... n_ticks=... rtf=...`` lines; the
 supervisor turns them into one progress line on stderr (rewritten in place on a terminal).
 """
 from __future__ import annotations
@@ -16,7 +16,8 @@ import time
 from pathlib import Path
 from typing import Callable, TextIO
 
-PROGRESS = re.compile(r"\[simulator\] progress t=(?P<t>\S+) ticks=(?P<ticks>\d+) n_ticks=(?P<n>\d+) rtf=(?P<rtf>\S+)")
+PROGRESS = re.compile(r"\[simulator\] progress t=(?P<t>\S+) t_end=(?P<t_end>\S+) ticks=(?P<ticks>\d+) "
+                      r"n_ticks=(?P<n>\d+) rtf=(?P<rtf>\S+)")
 
 
 class Child:
@@ -92,10 +93,9 @@ class Progress:
                     self.stream.write("\r\033[K")
                 self.stream.write(f"{text}\n" if text.startswith("[") else f"[{name}] {text}\n")
                 return
-            t, ticks, n, rtf = float(m["t"]), int(m["ticks"]), int(m["n"]), float(m["rtf"])
+            t, t_end, ticks, n, rtf = float(m["t"]), float(m["t_end"]), int(m["ticks"]), int(m["n"]), float(m["rtf"])
             self.last = {"t": t, "ticks": ticks, "n_ticks": n, "rtf": rtf}
-            dt = t / ticks if ticks else 0.0
-            text = (f"[launch] sim t = {t:7.2f} / {n * dt:.2f} s  ticks {ticks}/{n}  "
+            text = (f"[launch] sim t = {t:7.2f} / {t_end:.2f} s  ticks {ticks}/{n}  "
                     f"real-time factor {rtf:5.2f}x")
             self.stream.write(f"\r\033[K{text}" if self.tty else f"{text}\n")
             self.stream.flush()

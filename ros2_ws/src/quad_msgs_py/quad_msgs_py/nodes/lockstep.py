@@ -9,8 +9,9 @@ from __future__ import annotations
 
 from typing import Callable, Iterable, Sequence
 
-from quad_msgs_py.codecs import NS_PER_S, stamp_ns, stamp_of
+from quad_msgs_py.codecs import NS_PER_S, stamp_ns
 from quad_msgs_py.parameters import ParameterError
+from quad_msgs_py.validation import Rejected, check_message, check_stamp
 
 
 class TickSchedule:
@@ -42,17 +43,14 @@ class TickSchedule:
     def is_position_tick(self, k: int) -> bool:
         return k % self.decimation == 0
 
-    def next_position_tick(self, k: int) -> int:
-        """The first position tick >= k."""
-        return -(-k // self.decimation) * self.decimation
-
 
 class StampedInputs:
     """Serialized inputs of a few topics, by stamp, until the tick that needs them has them all.
 
     ``put`` stores a message under its stamp; ``take`` returns the messages of one stamp for the
     given topics, or None while one is missing, and forgets that stamp and every older one.
-    At most ``depth`` stamps wait per topic: more means an input is missing for good, an error."""
+    At most ``depth`` stamps wait per topic: more means an input is missing for good. A message
+    that cannot be filed (stale, duplicate, no room) is Rejected (quad_msgs_py.validation)."""
 
     def __init__(self, topics: Iterable[str], depth: int = 64) -> None:
         self._waiting: dict[str, dict[int, bytes]] = {t: {} for t in topics}
@@ -61,13 +59,14 @@ class StampedInputs:
 
     def put(self, topic: str, stamp: int, data: bytes) -> None:
         if stamp <= self.consumed:
-            raise ValueError(f"{topic}: message stamped {stamp} ns arrived after tick {self.consumed} ns was computed")
+            raise Rejected(topic, f"stale: stamped {stamp} ns, arrived after tick {self.consumed} ns was computed",
+                           stamp)
         waiting = self._waiting[topic]
         if stamp in waiting:
-            raise ValueError(f"{topic}: two messages stamped {stamp} ns")
+            raise Rejected(topic, f"duplicate: two messages stamped {stamp} ns", stamp)
         if len(waiting) >= self._depth:
-            raise ValueError(f"{topic}: {len(waiting)} messages wait for other inputs "
-                             f"(oldest stamped {min(waiting)} ns): an input is missing")
+            raise Rejected(topic, f"{len(waiting)} messages wait for other inputs "
+                                  f"(oldest stamped {min(waiting)} ns): an input is missing", stamp)
         waiting[stamp] = data
 
     def take(self, stamp: int, topics: Iterable[str]) -> list[bytes] | None:
@@ -86,24 +85,25 @@ class StampedInputs:
                         del waiting[old]
         return out
 
-    def pending(self) -> dict[str, list[int]]:
-        """Stamps waiting per topic (for timeout messages)."""
-        return {t: sorted(w) for t, w in self._waiting.items()}
-
 
 class TickInputs:
     """A node's inputs tick by tick: ``needs(k)`` names the topics tick k computes from (empty: the
-    node skips that tick). ``offer`` files a message and returns (stamp, messages in the order of
-    ``needs(k)``) once its tick has them all, else None; messages a tick does not need are dropped."""
+    node skips that tick). ``offer`` checks a message (quad_msgs_py.validation: its bytes, then its
+    stamp: a tick at most ``horizon`` ticks after the newest computed, default four position
+    periods), files it and returns (stamp, messages in the order of ``needs(k)``) once its tick has
+    them all, else None; messages a tick does not need are dropped. A message that fails a check
+    raises Rejected and changes nothing."""
 
-    def __init__(self, schedule: TickSchedule, needs: Callable[[int], Sequence[str]], topics: Iterable[str]) -> None:
+    def __init__(self, schedule: TickSchedule, needs: Callable[[int], Sequence[str]], topics: Iterable[str],
+                 horizon: int | None = None) -> None:
         self.schedule = schedule
         self._needs = needs
         self.inputs = StampedInputs(topics)
+        self.horizon = 4 * schedule.decimation if horizon is None else horizon
 
     def offer(self, topic: str, data: bytes) -> tuple[int, list[bytes]] | None:
-        stamp = stamp_of(data)
-        needed = self._needs(self.schedule.tick(stamp))
+        stamp = check_message(topic, data)
+        needed = self._needs(check_stamp(topic, stamp, self.schedule.tick_dt, self.inputs.consumed, self.horizon))
         if topic not in needed:
             return None
         self.inputs.put(topic, stamp, data)

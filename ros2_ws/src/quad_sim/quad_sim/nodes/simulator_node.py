@@ -8,6 +8,9 @@ changed (and before tick 0), /quad/sim/params stamped t_k. Tick 0 waits for the 
 (quad_msgs_py.nodes.handshake), so no subscriber misses it. At the end (t_end, divergence, a missing
 input after ``input_timeout`` wall seconds, a failed discovery, a signal) it collects every node's
 published counts and publishes the run status on /diagnostics; ``status_file`` gets it as JSON.
+A motor command that is not the current tick's, or fails quad_msgs_py.validation (a NaN, a wrong
+layout), never reaches the plant: it is rejected (WARN on /diagnostics) and the tick goes on waiting;
+an input timeout names the last input any node rejected.
 
     python -m quad_sim.nodes.simulator_node --ros-args --params-file config/paper.yaml -p use_sim_time:=true
 """
@@ -29,6 +32,7 @@ from quad_msgs_py.nodes.runner import node_main
 from quad_msgs_py.parameters import spec
 from quad_msgs_py.topics import (ACCEL_TRUE, CLOCK, CONTROL_NODES, DIAGNOSTICS, GRAPH_QOS, MOTOR_CMD, ODOM,
                                  SIM_PARAMS, SIMULATOR)
+from quad_msgs_py.validation import Rejected, check_expected_stamp, check_message
 from quad_sim.simulator import DONE, RUNNING, Simulator, SimulatorParams
 from rclpy.clock import Clock
 from rclpy.duration import Duration
@@ -58,9 +62,9 @@ class SimulatorNode(GraphNode):
         Simulator(self.sim_params).step(np.zeros(4))  # warm-up
         self._clock_pub, self._odom = self.publisher(CLOCK), self.publisher(ODOM)
         self._accel_true, self._sim_params = self.publisher(ACCEL_TRUE), self.publisher(SIM_PARAMS)
-        self._diagnostics = self.create_publisher(codecs.DiagnosticArray, DIAGNOSTICS.name, rclpy_qos(GRAPH_QOS))
-        self._diagnostics_count = 0
         self.subscribe(MOTOR_CMD, self._on_motor_cmd)
+        self._last_rejection = ""  # the latest input rejection any node (itself too) reported on /diagnostics
+        self.create_subscription(codecs.DiagnosticArray, DIAGNOSTICS.name, self._on_diagnostics, rclpy_qos(GRAPH_QOS))
         self._clock_enc, self._odom_enc = codecs.ClockEncoder(), codecs.OdometryEncoder()
         self._accel_enc = codecs.Vector3Encoder(ACCEL_TRUE.name, accel=True)
         self._params_enc = codecs.sim_params_encoder()
@@ -113,13 +117,14 @@ class SimulatorNode(GraphNode):
         self._sim_params.publish(self._params_enc.encode(stamp))
 
     def _on_motor_cmd(self, data: bytes) -> None:
-        stamp = codecs.stamp_of(data)
         if self.phase != "running":
             return
-        if stamp != self.stamp:
-            self.end(codecs.RUN_ABORTED, f"{MOTOR_CMD.name} stamped {stamp} ns while waiting for tick "
-                                         f"{self.sim.k} ({self.stamp} ns)")
+        try:
+            check_expected_stamp(MOTOR_CMD.name, check_message(MOTOR_CMD.name, data), self.stamp)
+        except Rejected as exc:
+            self.reject(exc)
             return
+        stamp = self.stamp
         self.tick_started()
         codecs.decode_motor_cmd(data, self._speeds)
         sim = self.sim
@@ -145,8 +150,10 @@ class SimulatorNode(GraphNode):
             if self.sim.k != self._last_k:
                 self._last_k, self._last_change = self.sim.k, now
             elif now - self._last_change > self.sim_params.input_timeout:
+                rejected = f"; last rejected input: {self._last_rejection}" if self._last_rejection else ""
                 self.end(codecs.RUN_ABORTED, f"no {MOTOR_CMD.name} for tick {self.sim.k} "
-                                             f"(t = {self.sim.t:.3f} s) within {self.sim_params.input_timeout} s")
+                                             f"(t = {self.sim.t:.3f} s) within {self.sim_params.input_timeout} s"
+                                             + rejected)
         elif self.phase == "ending" and now > self._end_deadline:
             self._finish()
 
@@ -159,12 +166,16 @@ class SimulatorNode(GraphNode):
             return
         run = self.run_status({})
         self._publish_diagnostics(codecs.encode_run_status(run, self.stamp))
-        print(f"[simulator] progress t={run.t:.3f} ticks={run.ticks} n_ticks={self.sim.n_ticks} "
-              f"rtf={run.rtf:.3f}", file=sys.stderr, flush=True)
+        print(f"[simulator] progress t={run.t:.3f} t_end={self.sim.n_ticks * self.sim.tick_dt:.3f} "
+              f"ticks={run.ticks} n_ticks={self.sim.n_ticks} rtf={run.rtf:.3f}", file=sys.stderr, flush=True)
 
     def _publish_diagnostics(self, msg: Any) -> None:
-        self._diagnostics_count += 1
-        self._diagnostics.publish(msg)
+        self.diagnostics.publish(msg)
+
+    def _on_diagnostics(self, msg: Any) -> None:
+        for status in msg.status:
+            if status.level == codecs.WARN:  # a rejection (run statuses are OK or ERROR)
+                self._last_rejection = f"{status.name} {status.message}"
 
     # -- end
     def end(self, status: str, reason: str) -> None:
@@ -193,7 +204,7 @@ class SimulatorNode(GraphNode):
             return
         finals = self._finals()
         own = self.final_values()
-        own[hs.PUBLISHED + DIAGNOSTICS.name] = self._diagnostics_count + 1  # + the final status itself
+        own[hs.PUBLISHED + DIAGNOSTICS.name] = self.diagnostics.count + 1  # + the final status itself
         finals[SIMULATOR] = {k: str(v) for k, v in own.items()}
         published, missing = hs.published_counts(finals)
         if missing:
@@ -219,7 +230,7 @@ class SimulatorNode(GraphNode):
 
     def flush(self, timeout: float = 1.0) -> None:
         super().flush(timeout)
-        self._diagnostics.wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9)))
+        self.diagnostics.rclpy_publisher.wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9)))
 
 
 NODE_CLASS = SimulatorNode
