@@ -1,0 +1,209 @@
+"""A recorded run read back from its bag: the offline runner's TimeSeries, the run status, the config.
+
+The bag's topics are decoded with quad_msgs_py.codecs into :class:`quad_mrac.metrics.TimeSeries`,
+one row per lockstep tick k (the header stamp says which): per-tick topics row by row,
+position-rate topics (accel_cmd, delta_hat, telemetry, attitude_cmd, reference) and
+/quad/sim/params held until their next message, as the lockstep holds them. The series then goes
+through the same :func:`quad_mrac.metrics.run_metrics` as an offline run, so a bag of the graph and
+the offline runner on the same config give the same metrics (the graph is bit-identical to the loop).
+
+A bag cut short (recorder killed) is read as far as its last complete chunk and the series ends at
+the last tick every topic reached. The run's status (done / diverged / aborted, wall time) is the
+simulator's last status on /diagnostics. The bag holds no parameters; the launcher writes the run's
+params file beside it (``OUT/params.yaml`` for ``OUT/bag``), which :func:`launcher_params` finds.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Mapping, NamedTuple
+
+import numpy as np
+import yaml
+
+from quad_msgs_py import codecs
+from quad_msgs_py.parameters import WILDCARD, flatten, load_params_file
+from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_TELEMETRY, DELTA_HAT, DIAGNOSTICS,
+                                 MOTOR_CMD, MRAC_TELEMETRY, ODOM, REFERENCE, SIM_PARAMS, Topic)
+from quad_mrac.metrics import TimeSeries, run_metrics
+from quad_mrac.run_config import CONTROL_NODES, RunConfig
+from quad_sim.bag_reader import BagError, BagReader
+
+PER_TICK = (ODOM, MOTOR_CMD, ACCEL_TRUE, ATTITUDE_TELEMETRY)  # one message every tick
+PER_POSITION_TICK = (REFERENCE, ACCEL_CMD, DELTA_HAT, MRAC_TELEMETRY, ATTITUDE_CMD)  # every decimation ticks
+SERIES_TOPICS = (*PER_TICK, *PER_POSITION_TICK, SIM_PARAMS)
+"""The topics a TimeSeries needs (a bag without one of them cannot be analysed)."""
+LAUNCHER_PARAMS = "params.yaml"  # written by scripts/launch.py next to the bag directory
+
+
+def read_topics(reader: BagReader, topics: Iterable[Topic]) -> dict[str, list[bytes]]:
+    """Every message of ``topics`` (CDR bytes), in one pass over the file. BagError naming the
+    first topic the bag lacks."""
+    names = [t.name for t in topics]
+    reader.require(*names)
+    out: dict[str, list[bytes]] = {name: [] for name in names}
+    for msg in reader.messages(names):
+        out[msg.topic].append(msg.data)
+    return out
+
+
+def stack(reader: BagReader, topic: str, messages: list[bytes]) -> np.ndarray:
+    """Messages of one size (every per-tick topic of our graph) -> (n, size) uint8 rows."""
+    sizes = {len(d) for d in messages}
+    if len(sizes) > 1:
+        raise BagError(f"{reader.path}: messages of {topic} differ in size ({min(sizes)}-{max(sizes)} bytes)")
+    return np.frombuffer(b"".join(messages), dtype=np.uint8).reshape(len(messages), sizes.pop() if messages else 0)
+
+
+def _ticks(rows: np.ndarray, tick_ns: float) -> np.ndarray:
+    return np.rint(codecs.stamp_rows(rows) / tick_ns).astype(np.int64)
+
+
+def by_tick(ticks: np.ndarray, values: np.ndarray, n: int, hold: bool) -> np.ndarray:
+    """values (m, w) of messages stamped at ``ticks`` -> (n, w), one row per tick (held if ``hold``)."""
+    keep = (ticks >= 0) & (ticks < n)
+    out = np.zeros((n, values.shape[1]))
+    out[ticks[keep]] = values[keep]
+    if hold:
+        have = np.zeros(n, dtype=bool)
+        have[ticks[keep]] = True
+        last = np.maximum.accumulate(np.where(have, np.arange(n), 0))
+        out = out[last]
+    return out
+
+
+def complete_ticks(ticks: Mapping[str, np.ndarray], decimation: int) -> int:
+    """Ticks 0 .. n-1 for which every topic of the series has its message: all of them in a complete
+    bag; in a truncated one the ticks before the first topic ends."""
+    ends = [int(ticks[t.name].max()) + 1 if ticks[t.name].size else 0 for t in PER_TICK]
+    ends += [int(ticks[t.name].max()) + decimation if ticks[t.name].size else 0 for t in PER_POSITION_TICK]
+    return max(0, min(ends)) if ticks[SIM_PARAMS.name].size else 0
+
+
+def series_from_bag(bag: Path | BagReader, run: RunConfig,
+                    messages: Mapping[str, list[bytes]] | None = None) -> TimeSeries:
+    """The TimeSeries of a recorded run (ticks: as many as every topic reached); ``messages``: the
+    bag's messages of SERIES_TOPICS if already read (:func:`read_topics`)."""
+    reader = bag if isinstance(bag, BagReader) else BagReader(bag)
+    messages = read_topics(reader, SERIES_TOPICS) if messages is None else messages
+    rows = {t.name: stack(reader, t.name, messages[t.name]) for t in SERIES_TOPICS}
+    tick_ns = codecs.NS_PER_S / run.simulator.attitude_rate
+    ticks = {name: _ticks(r, tick_ns) for name, r in rows.items()}
+    odom = ticks[ODOM.name]
+    if odom.size > 1 and not np.array_equal(np.diff(odom), np.ones(odom.size - 1, dtype=np.int64)):
+        step_ms = float(np.median(np.diff(codecs.stamp_rows(rows[ODOM.name])))) / 1e6
+        raise BagError(f"{reader.path}: /quad/odom is not stamped every 1/attitude_rate = "
+                       f"{1e3 / run.simulator.attitude_rate:g} ms (median step {step_ms:g} ms): "
+                       "the bag was not recorded with this config's attitude_rate")
+    n = complete_ticks(ticks, run.decimation)
+    telemetry = rows[MRAC_TELEMETRY.name]
+    theta_size = len(codecs.decode_joint_state(bytes(telemetry[0]))[0]) - 14 if len(telemetry) else 0
+    series = TimeSeries.allocate(n, theta_size)
+    series.t[:] = np.arange(n) * (1.0 / run.simulator.attitude_rate)
+
+    def put(topic: Topic, values: np.ndarray, hold: bool) -> np.ndarray:
+        return by_tick(ticks[topic.name], values, n, hold)
+
+    def joints(topic: Topic, names: tuple[str, ...], field_name: str = "position",
+               fields: tuple[str, ...] = ("position",)) -> np.ndarray:
+        return codecs.joint_state_rows(rows[topic.name], topic.name, names, field_name, fields)
+
+    series.state[:] = put(ODOM, codecs.odometry_rows(rows[ODOM.name]), False)
+    series.reference[:] = put(REFERENCE, codecs.reference_rows(rows[REFERENCE.name]), True)
+    series.u[:] = put(ACCEL_CMD, codecs.vector_rows(rows[ACCEL_CMD.name], accel=True), True)
+    series.delta_hat[:] = put(DELTA_HAT, codecs.vector_rows(rows[DELTA_HAT.name], accel=False), True)
+    tel = put(MRAC_TELEMETRY, joints(MRAC_TELEMETRY, codecs.position_telemetry_names(theta_size)), True)
+    series.x_ref[:], series.nn_norms[:], series.theta[:] = tel[:, 0:6], tel[:, 12:14], tel[:, 14:]
+    series.attitude_cmd[:] = put(ATTITUDE_CMD, joints(ATTITUDE_CMD, codecs.ATTITUDE_CMD_NAMES), True)
+    for field_name, target in (("velocity", series.rotor_speeds), ("effort", series.rotor_thrusts)):
+        target[:] = put(MOTOR_CMD, joints(MOTOR_CMD, codecs.ROTOR_NAMES, field_name, ("velocity", "effort")), False)
+    series.accel_true[:] = put(ACCEL_TRUE, codecs.vector_rows(rows[ACCEL_TRUE.name], accel=True), False)
+    att = put(ATTITUDE_TELEMETRY, joints(ATTITUDE_TELEMETRY, codecs.ATTITUDE_TELEMETRY_NAMES), False)
+    series.attitude_torque[:], series.attitude_x_ref[:] = att[:, 0:3], att[:, 3:9]
+    series.attitude_delta_hat[:] = att[:, 9:12]
+    params = put(SIM_PARAMS, joints(SIM_PARAMS, codecs.SIM_PARAMS_NAMES), True)
+    series.mass[:], series.inertia[:] = params[:, 0], params[:, 1:4]
+    return series
+
+
+def last_run_status(reader: BagReader, diagnostics: list[bytes]) -> codecs.RunStatus | None:
+    """The simulator's last status among the bag's /diagnostics messages (None if there is none)."""
+    decode = reader.decoder(DIAGNOSTICS.name) if diagnostics else None
+    for data in reversed(diagnostics):
+        status = codecs.decode_run_status(decode(data))
+        if status is not None:
+            return status
+    return None
+
+
+@dataclass
+class RecordedRun:
+    """What a bag says about its run."""
+    bag: Path
+    series: TimeSeries
+    status: codecs.RunStatus | None  # the simulator's last status (None: the bag has none)
+    recorded: dict[str, int]  # messages per topic in the readable part of the bag
+    truncated: bool
+    problem: str | None  # where a truncated bag ends
+    extra: dict[str, Any] = field(default_factory=dict)  # more keys for metrics.json (config origin...)
+
+
+def read_recorded_run(bag: Path, run: RunConfig) -> RecordedRun:
+    """Open ``bag`` (a directory or its .mcap; BagError with a one-line message) and read its run."""
+    reader = BagReader(bag)
+    has_diagnostics = DIAGNOSTICS.name in reader.topics
+    messages = read_topics(reader, SERIES_TOPICS + ((DIAGNOSTICS,) if has_diagnostics else ()))
+    series = series_from_bag(reader, run, messages)
+    status = last_run_status(reader, messages.get(DIAGNOSTICS.name, []))
+    return RecordedRun(Path(bag), series, status, reader.counts(), reader.truncated, reader.problem)
+
+
+def recorded_metrics(rec: RecordedRun, run: RunConfig) -> dict[str, Any]:
+    """metrics.json of a recorded run: :func:`run_metrics` of its series (the offline runner's
+    function), with the status, reason and wall time the simulator reported in the bag; for a bag
+    without a final status, ``aborted`` and why. Plus the bag's own keys (truncated, counts, loss)."""
+    status = rec.status
+    t_end = len(rec.series.t) / run.simulator.attitude_rate
+    if status is not None and status.status in codecs.RUN_FINAL:
+        name, reason = status.status, status.reason
+    else:
+        name = codecs.RUN_ABORTED
+        reason = f"the bag has no final run status (it ends at t = {t_end:.3f} s)"
+    if rec.truncated:
+        reason = f"{reason}; bag truncated: {rec.problem}"
+    wall_s = status.wall_s if status is not None else 0.0
+    metrics = run_metrics(rec.series, run, name, reason, wall_s)
+    published = status.published if status is not None else {}
+    metrics.update(bag=str(rec.bag), truncated=rec.truncated, bag_problem=rec.problem,
+                   recorded=rec.recorded, published=published,
+                   lost={t: n - rec.recorded.get(t, 0) for t, n in published.items() if n != rec.recorded.get(t, 0)},
+                   **rec.extra)
+    return metrics
+
+
+class LauncherParams(NamedTuple):
+    path: Path  # the launcher's params file
+    tree: dict[str, Any]  # a params-file mapping of the five control nodes' parameters (YAML-ready)
+
+
+def launcher_params(bag: Path) -> LauncherParams | None:
+    """The params file scripts/launch.py wrote beside ``bag`` (``OUT/params.yaml`` for ``OUT/bag``,
+    its ``recorder.bag`` naming this bag), reduced to what the five control nodes declare (the
+    launcher adds node-only values: status file, recorder); None if there is none."""
+    bag = Path(bag)
+    directory = bag.parent if bag.is_file() else bag
+    path = directory.parent / LAUNCHER_PARAMS
+    if not path.is_file():
+        return None
+    try:
+        recorded_bag = yaml.safe_load(path.read_text())["recorder"]["ros__parameters"]["bag"]
+    except (yaml.YAMLError, KeyError, TypeError):
+        return None
+    if Path(str(recorded_bag)).name != directory.name:
+        return None
+    flat = load_params_file(path)
+    tree: dict[str, Any] = {WILDCARD: {"ros__parameters": flat.get(WILDCARD, {})}}
+    for node, cls in CONTROL_NODES.items():
+        declared = set(flatten(cls()))
+        tree[node] = {"ros__parameters": {k: v for k, v in flat.get(node, {}).items() if k in declared}}
+    return LauncherParams(path, tree)
