@@ -1,0 +1,232 @@
+"""Figures of one run or of several, as PNG (matplotlib, Agg canvas), in the spirit of the article's
+Figures 4-16: position against its reference and the reference-model output x_ref, the XY plane,
+Delta_hat of (13) against Delta_ideal = a_true - u (eq 9), attitude against its setpoints, rotor
+commands, NN weight norms. Every time axis marks the true mass schedule (a line at each step, a
+shaded span over each ramp), read from the series' mass and inertia (/quad/sim/params in a bag).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Callable, Mapping, NamedTuple, Sequence
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from quad_mrac.metrics import TimeSeries
+from quad_sim import state as S
+
+DPI = 100
+WIDTH = 9.0  # figure width [in]
+ROW_HEIGHT = 2.3  # height of one time axis [in]
+MASS_COLOR = "tab:red"
+BUCKETS = 1200  # time axes: a line keeps the min and max of each of this many buckets (~1.3 per pixel column)
+PLANE_POINTS = 6000  # XY plane: at most this many points per line
+
+
+class MassChange(NamedTuple):
+    """The true mass / inertia changes over [t0, t1] (t0 == t1: a step at t0)."""
+    t0: float  # [s]
+    t1: float  # [s]
+    mass_before: float  # [kg]
+    mass_after: float  # [kg]
+
+
+def mass_changes(series: TimeSeries) -> list[MassChange]:
+    """The mass schedule of a run: each run of consecutive ticks whose mass or inertia differs from
+    the tick before is one change (a step is one tick, a ramp many)."""
+    if len(series.t) < 2:
+        return []
+    changed = (series.mass[1:] != series.mass[:-1]) | np.any(series.inertia[1:] != series.inertia[:-1], axis=1)
+    ticks = np.flatnonzero(changed) + 1
+    if ticks.size == 0:
+        return []
+    breaks = np.flatnonzero(np.diff(ticks) > 1)
+    starts = np.concatenate(([ticks[0]], ticks[breaks + 1]))
+    ends = np.concatenate((ticks[breaks], [ticks[-1]]))
+    return [MassChange(float(series.t[a]), float(series.t[b]), float(series.mass[a - 1]), float(series.mass[b]))
+            for a, b in zip(starts, ends)]
+
+
+def envelope(t: np.ndarray, y: np.ndarray, buckets: int = BUCKETS) -> tuple[np.ndarray, np.ndarray]:
+    """(t, y) thinned for drawing: the minimum and the maximum of each of ``buckets`` runs of
+    samples, in time order, so every peak survives (drawing 65,000 noisy points costs seconds)."""
+    n = len(t)
+    size = n // buckets
+    if size < 3:
+        return t, y
+    blocks = y[:size * buckets].reshape(buckets, size)
+    base = np.arange(buckets) * size
+    keep = np.unique(np.concatenate((base + np.argmin(blocks, axis=1), base + np.argmax(blocks, axis=1),
+                                   np.arange(size * buckets, n), [0])))
+    return t[keep], y[keep]
+
+
+def _line(ax: Axes, t: np.ndarray, y: np.ndarray, *fmt: str, **style) -> None:
+    ax.plot(*envelope(t, y), *fmt, **style)
+
+
+def _path(ax: Axes, x: np.ndarray, y: np.ndarray, *fmt: str, **style) -> None:
+    step = max(1, len(x) // PLANE_POINTS)
+    ax.plot(x[::step], y[::step], *fmt, **style)
+
+
+def _mark_mass(ax: Axes, changes: Sequence[MassChange]) -> None:
+    for i, c in enumerate(changes):
+        label = "mass change" if i == 0 else None
+        if c.t1 > c.t0:
+            ax.axvspan(c.t0, c.t1, color=MASS_COLOR, alpha=0.15, label=label)
+        else:
+            ax.axvline(c.t0, color=MASS_COLOR, linestyle=":", linewidth=1.2, label=label)
+
+
+def _time_figure(title: str, rows: Sequence[str], changes: Sequence[MassChange]) -> tuple[Figure, list[Axes]]:
+    """A figure of ``len(rows)`` time axes sharing t (y labels ``rows``), the mass schedule marked."""
+    height = 0.9 + ROW_HEIGHT * len(rows)
+    fig = Figure(figsize=(WIDTH, height), dpi=DPI)
+    fig.subplots_adjust(left=0.1, right=0.98, top=1 - 0.45 / height, bottom=0.5 / height, hspace=0.12)
+    axes = list(fig.subplots(len(rows), 1, sharex=True, squeeze=False)[:, 0])
+    for ax, label in zip(axes, rows):
+        _mark_mass(ax, changes)
+        ax.set_ylabel(label)
+        ax.grid(True, alpha=0.3)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title)
+    return fig, axes
+
+
+def _save(fig: Figure, path: Path) -> Path:
+    """One legend (the first axes': every axes of a figure draws the same kinds of line), then PNG."""
+    first = fig.axes[0]
+    if first.get_legend_handles_labels()[0]:
+        first.legend(loc="upper right", fontsize="small", framealpha=0.8)
+    fig.savefig(path, pil_kwargs={"compress_level": 1})  # zlib level 6 (the default) costs 60 ms a figure
+    return path
+
+
+# ---------------------------------------------------------------- one run
+def _position(series: TimeSeries, title: str, changes: Sequence[MassChange], axes_of: Sequence[int]) -> Figure:
+    """Position axes ``axes_of`` (indices into X, Y, Z) against r and x_ref."""
+    names = ("X", "Y", "Z")
+    fig, axes = _time_figure(title, [f"{names[i]} [m]" for i in axes_of], changes)
+    has_ref = bool(np.any(series.x_ref))
+    for ax, i in zip(axes, axes_of):
+        _line(ax, series.t, series.reference[:, i], "k--", linewidth=1.0, label="reference r")
+        if has_ref:
+            _line(ax, series.t, series.x_ref[:, 2 * i], color="tab:green", linewidth=1.0, label="x_ref")
+        _line(ax, series.t, series.state[:, S.X + i], color="tab:blue", linewidth=1.0, label="flown")
+    return fig
+
+
+def _xy_plane(series: TimeSeries, title: str) -> Figure:
+    fig = Figure(figsize=(6.0, 6.0), dpi=DPI)
+    fig.subplots_adjust(left=0.13, right=0.97, top=0.93, bottom=0.09)
+    ax = fig.subplots()
+    _path(ax, series.reference[:, 0], series.reference[:, 1], "k--", linewidth=1.0, label="reference")
+    _path(ax, series.state[:, S.X], series.state[:, S.Y], color="tab:blue", linewidth=1.0, label="flown")
+    ax.plot(series.state[0, S.X], series.state[0, S.Y], "o", color="tab:blue", label="start")
+    ax.set(xlabel="X [m]", ylabel="Y [m]", aspect="equal", title=title)
+    ax.grid(True, alpha=0.3)
+    return fig
+
+
+def _delta(series: TimeSeries, title: str, changes: Sequence[MassChange]) -> Figure:
+    """Delta_hat (13) against Delta_ideal = a_true - u (eq 9), per world axis."""
+    fig, axes = _time_figure(title, [f"Delta {a} [m/s^2]" for a in "xyz"], changes)
+    ideal = series.delta_ideal
+    for i, ax in enumerate(axes):
+        _line(ax, series.t, ideal[:, i], color="0.55", linewidth=0.8, label="Delta_ideal = a_true - u")
+        _line(ax, series.t, series.delta_hat[:, i], color="tab:orange", linewidth=1.0, label="Delta_hat")
+    return fig
+
+
+def _attitude(series: TimeSeries, title: str, changes: Sequence[MassChange]) -> Figure:
+    names = ("roll", "pitch", "yaw")
+    fig, axes = _time_figure(title, [f"{n} [deg]" for n in names], changes)
+    for i, ax in enumerate(axes):
+        _line(ax, series.t, np.degrees(series.attitude_cmd[:, S.ATT_ROLL + i]), "k--", linewidth=1.0,
+                label="setpoint")
+        _line(ax, series.t, np.degrees(series.state[:, S.ROLL + i]), color="tab:blue", linewidth=1.0, label="flown")
+    return fig
+
+
+def _rotors(series: TimeSeries, title: str, changes: Sequence[MassChange]) -> Figure:
+    fig, axes = _time_figure(title, ["rotor speed [rad/s]", "rotor thrust [N]"], changes)
+    for j in range(S.N_ROTORS):
+        _line(axes[0], series.t, series.rotor_speeds[:, j], linewidth=0.8, label=f"rotor {j + 1}")
+        _line(axes[1], series.t, series.rotor_thrusts[:, j], linewidth=0.8, label=f"rotor {j + 1}")
+    return fig
+
+
+def _nn_norms(series: TimeSeries, title: str, changes: Sequence[MassChange]) -> Figure:
+    rows = ["||W_hat||_F", "||V_hat||_F"] + (["||Theta_hat||_F"] if series.theta.shape[1] else [])
+    fig, axes = _time_figure(title, rows, changes)
+    _line(axes[0], series.t, series.nn_norms[:, 0], color="tab:purple", linewidth=1.0)
+    _line(axes[1], series.t, series.nn_norms[:, 1], color="tab:purple", linewidth=1.0)
+    if series.theta.shape[1]:
+        _line(axes[2], series.t, np.linalg.norm(series.theta, axis=1), color="tab:purple", linewidth=1.0)
+    return fig
+
+
+RUN_FIGURES: dict[str, tuple[str, Callable[[TimeSeries, str, Sequence[MassChange]], Figure]]] = {
+    "z": ("altitude Z against Z_d and x_ref", lambda s, t, c: _position(s, t, c, (2,))),
+    "xy_time": ("X and Y against X_d, Y_d and x_ref", lambda s, t, c: _position(s, t, c, (0, 1))),
+    "xy_plane": ("XY plane", lambda s, t, c: _xy_plane(s, t)),
+    "delta": ("Delta_hat against Delta_ideal = a_true - u", _delta),
+    "attitude": ("roll, pitch, yaw against their setpoints", _attitude),
+    "rotors": ("rotor commands", _rotors),
+    "nn_norms": ("NN weight norms", _nn_norms),
+}
+"""name -> (caption, builder(series, title, mass changes)); the PNG is ``<name>.png``."""
+
+
+def run_figures(series: TimeSeries, out: Path, label: str) -> dict[str, Path]:
+    """Every figure of RUN_FIGURES for one run into ``out``; {} for a run without a tick."""
+    if len(series.t) == 0:
+        return {}
+    out.mkdir(parents=True, exist_ok=True)
+    changes = mass_changes(series)
+    return {name: _save(build(series, f"{label}: {caption}", changes), out / f"{name}.png")
+            for name, (caption, build) in RUN_FIGURES.items()}
+
+
+# ---------------------------------------------------------------- several runs on shared axes
+def _overlay_time(runs: Mapping[str, TimeSeries], axis: int, changes: Sequence[MassChange]) -> Figure:
+    name = "XYZ"[axis]
+    fig, (ax,) = _time_figure(f"{name} of every run", [f"{name} [m]"], changes)
+    first = next(iter(runs.values()))
+    _line(ax, first.t, first.reference[:, axis], "k--", linewidth=1.0, label="reference r")
+    for label, series in runs.items():
+        _line(ax, series.t, series.state[:, S.X + axis], linewidth=1.0, label=label)
+    return fig
+
+
+def _overlay_plane(runs: Mapping[str, TimeSeries]) -> Figure:
+    fig = Figure(figsize=(7.0, 7.0), dpi=DPI)
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.94, bottom=0.08)
+    ax = fig.subplots()
+    first = next(iter(runs.values()))
+    _path(ax, first.reference[:, 0], first.reference[:, 1], "k--", linewidth=1.0, label="reference")
+    for label, series in runs.items():
+        _path(ax, series.state[:, S.X], series.state[:, S.Y], linewidth=1.0, label=label)
+    ax.set(xlabel="X [m]", ylabel="Y [m]", aspect="equal", title="XY plane of every run")
+    ax.grid(True, alpha=0.3)
+    return fig
+
+
+OVERLAY_FIGURES = {"overlay_z": "Z of every run", "overlay_x": "X of every run", "overlay_y": "Y of every run",
+                   "overlay_xy": "XY plane of every run"}
+"""name -> caption of the figures of :func:`overlay_figures`."""
+
+
+def overlay_figures(runs: Mapping[str, TimeSeries], out: Path) -> dict[str, Path]:
+    """Z, X, Y against t and the XY plane of every run (label -> series) on shared axes, the
+    reference of the first run dashed, the mass changes of every run marked."""
+    runs = {label: s for label, s in runs.items() if len(s.t)}
+    if not runs:
+        return {}
+    out.mkdir(parents=True, exist_ok=True)
+    changes = sorted({c for s in runs.values() for c in mass_changes(s)})
+    figures = {f"overlay_{'xyz'[axis]}": _overlay_time(runs, axis, changes) for axis in (2, 0, 1)}
+    figures["overlay_xy"] = _overlay_plane(runs)
+    return {name: _save(fig, out / f"{name}.png") for name, fig in figures.items()}

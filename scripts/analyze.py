@@ -1,0 +1,221 @@
+#!/usr/bin/env python3
+"""Bags -> metrics, figures and one comparison report.
+
+    .venv/bin/python scripts/analyze.py runs/r1/bag runs/r2/bag --out runs/report
+    .venv/bin/python scripts/analyze.py BAG --out DIR --config config/paper_T10.yaml --set position_controller.mode=pid
+
+For each bag: DIR/<run>/metrics.json (the keys of DESIGN.md, computed by quad_mrac.metrics from the
+bag alone, as the offline runner computes them; plus the bag's own keys: truncated, recorded and
+published counts, loss, the mass schedule, where the config came from) and DIR/<run>/*.png (the
+figures of quad_mrac.figures). Then DIR/report.md: a table of metrics, one row per bag, the overlay
+plots of every run on shared axes (Z, X, Y, XY plane) and each run's figures.
+
+<run> is the bag directory's name, or its parent's for the launcher's OUT/bag. The run's parameters:
+the params file scripts/launch.py wrote beside the bag (OUT/params.yaml) if there is one, else
+--config (default config/paper.yaml: an assumption, said in metrics.json and the report); --set
+overrides either. --config given explicitly wins over the launcher's file.
+
+A bag cut short is analysed as far as it is intact and marked truncated. A problem (missing path,
+not an MCAP file, a topic the series needs is missing, an invalid config) is one line on stderr
+and exit status 1 (2 for an invalid --config/--set). Progress goes to stderr.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+from typing import Any, Sequence
+
+import yaml
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_CONFIG = ROOT / "config" / "paper.yaml"
+
+from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
+from quad_mrac import figures  # noqa: E402
+from quad_mrac.bag_series import launcher_params, read_recorded_run, recorded_metrics  # noqa: E402
+from quad_mrac.run_config import RunConfig, load_run_config  # noqa: E402
+from quad_sim.bag_reader import BagError  # noqa: E402
+
+EXIT_OK, EXIT_BAG, EXIT_CONFIG = 0, 1, 2
+ORIGIN_LAUNCHER, ORIGIN_GIVEN, ORIGIN_DEFAULT = "launcher", "given", "default"
+# report table: (metrics key, column title, format)
+COLUMNS = (("position_mode", "position", "s"), ("attitude_mode", "attitude", "s"), ("status", "status", "s"),
+           ("duration_s", "sim t [s]", ".3f"), ("xy_ise", "xy_ise [m^2 s]", ".4g"),
+           ("xy_ise_ref", "xy_ise_ref [m^2 s]", ".4g"), ("z_err_30_35", "z_err 30-35 [m]", ".4f"),
+           ("z_err_60_65", "z_err 60-65 [m]", ".4f"), ("max_tilt_deg", "max tilt [deg]", ".2f"),
+           ("max_thrust_to_weight", "max T/W", ".3f"), ("delta_rms_err", "Delta rms err [m/s^2]", ".4g"),
+           ("delta_rms", "Delta_ideal rms [m/s^2]", ".4g"), ("rtf", "graph rtf", ".2f"))
+
+
+class AnalysisError(Exception):
+    """A problem with the input; one line, with its exit status."""
+
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+def progress(text: str) -> None:
+    print(f"[analyze] {text}", file=sys.stderr, flush=True)
+
+
+def run_label(bag: Path, taken: set[str]) -> str:
+    """The run's name: the bag directory's (its parent's for the launcher's OUT/bag), made unique."""
+    directory = bag.parent if bag.is_file() else bag
+    directory = directory.resolve()
+    name = directory.parent.name if directory.name == "bag" and directory.parent.name else directory.name
+    label, i = name, 2
+    while label in taken:
+        label, i = f"{name}_{i}", i + 1
+    taken.add(label)
+    return label
+
+
+def bag_config(bag: Path, config: str | None, overrides: Sequence[str], out: Path) -> tuple[RunConfig, str]:
+    """The run's parameters and where they came from (ORIGIN_*); the launcher's file, reduced to the
+    control nodes' parameters, is kept as out/config.yaml."""
+    found = None if config else launcher_params(bag)
+    try:
+        if found is not None:
+            out.mkdir(parents=True, exist_ok=True)
+            reduced = out / "config.yaml"
+            reduced.write_text(f"# the control nodes' parameters of {found.path} (scripts/analyze.py)\n"
+                               + yaml.safe_dump(found.tree, sort_keys=False))
+            return replace(load_run_config(reduced, overrides), source=str(found.path)), ORIGIN_LAUNCHER
+        return load_run_config(config or DEFAULT_CONFIG, overrides), ORIGIN_GIVEN if config else ORIGIN_DEFAULT
+    except (ConfigError, ParameterError) as exc:
+        raise AnalysisError(str(exc), EXIT_CONFIG) from None
+
+
+def analyse_bag(bag: Path, label: str, args: argparse.Namespace, out: Path) -> tuple[dict[str, Any], Any]:
+    """metrics.json and figures of one bag; returns (metrics, series)."""
+    run_dir = out / label
+    cfg, origin = bag_config(bag, args.config, args.set, run_dir)
+    start = time.perf_counter()
+    try:
+        rec = read_recorded_run(bag, cfg)
+    except (BagError, ValueError) as exc:
+        raise AnalysisError(str(exc).splitlines()[0], EXIT_BAG) from None
+    rec.extra.update(run=label, config_origin=origin, overrides=list(args.set),
+                     mass_changes=[c._asdict() for c in figures.mass_changes(rec.series)])
+    metrics = recorded_metrics(rec, cfg)
+    read_s = time.perf_counter() - start
+    run_dir.mkdir(parents=True, exist_ok=True)
+    (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    note = " (TRUNCATED)" if rec.truncated else ""
+    progress(f"{label}: {metrics['ticks']} ticks, {metrics['status']}{note}, read in {read_s:.2f} s")
+    if not args.no_figures:
+        start = time.perf_counter()
+        made = figures.run_figures(rec.series, run_dir, label)
+        progress(f"{label}: {len(made)} figures in {time.perf_counter() - start:.2f} s")
+    return metrics, rec.series
+
+
+def _cell(value: Any, fmt: str) -> str:
+    if value is None or (isinstance(value, float) and not math.isfinite(value)):
+        return "n/a"
+    return format(value, fmt)
+
+
+def report(out: Path, results: dict[str, dict[str, Any]], overlays: dict[str, Path], with_figures: bool) -> Path:
+    """DIR/report.md: metrics table, notes (truncated bags, assumed configs, loss), figures."""
+    lines = [f"# Comparison of {len(results)} recorded run{'s' if len(results) != 1 else ''}", "",
+             f"Written by `scripts/analyze.py` on {time.strftime('%Y-%m-%d %H:%M:%S')}. Metrics as defined in "
+             "DESIGN.md (`quad_mrac.metrics`), computed from each bag alone; windows the run did not reach "
+             "are n/a.", "", "## Metrics", "",
+             "| run | " + " | ".join(title for _, title, _ in COLUMNS) + " | bag |",
+             "|---|" + "---|" * (len(COLUMNS) + 1)]
+    notes = []
+    for label, m in results.items():
+        bag_state = "**truncated**" if m["truncated"] else "complete"
+        lines.append(f"| {label} | " + " | ".join(_cell(m.get(key), fmt) for key, _, fmt in COLUMNS)
+                     + f" | {bag_state} |")
+        if m["truncated"]:
+            notes.append(f"- **{label} is truncated**: {m['bag_problem']}; analysed up to t = {m['duration_s']:.3f} s.")
+        if m["config_origin"] == ORIGIN_DEFAULT:
+            notes.append(f"- {label}: the bag records no parameters and none were given: **assumed** "
+                         f"`{m['config']}`{' with ' + ', '.join(m['overrides']) if m['overrides'] else ''}.")
+        elif m["config_origin"] == ORIGIN_GIVEN:
+            notes.append(f"- {label}: parameters from `{m['config']}` (given with --config)"
+                         f"{' with ' + ', '.join(m['overrides']) if m['overrides'] else ''}.")
+        else:
+            notes.append(f"- {label}: parameters from the launcher's `{m['config']}`"
+                         f"{' with ' + ', '.join(m['overrides']) if m['overrides'] else ''}.")
+        if m["lost"]:
+            notes.append(f"- {label}: published but not in the bag: {m['lost']}.")
+        if m["status"] != "done":
+            notes.append(f"- {label}: {m['status']}: {m['reason']}.")
+        for c in m["mass_changes"]:
+            span = f"t = {c['t0']:g} s" if c["t1"] == c["t0"] else f"t = {c['t0']:g}-{c['t1']:g} s"
+            notes.append(f"- {label}: true mass {c['mass_before']:.4g} -> {c['mass_after']:.4g} kg at {span} "
+                         "(marked on every time axis).")
+    lines += ["", "## Notes", "", *notes]
+    if overlays:
+        lines += ["", "## Every run on shared axes"]
+        for name, path in overlays.items():
+            lines += ["", f"![{figures.OVERLAY_FIGURES[name]}]({path.relative_to(out).as_posix()})"]
+    if with_figures:
+        lines += ["", "## Each run"]
+        for label in results:
+            lines += ["", f"### {label}", "", f"`{results[label]['bag']}`, metrics: [{label}/metrics.json]"
+                      f"({label}/metrics.json)"]
+            for name, (caption, _) in figures.RUN_FIGURES.items():
+                if (out / label / f"{name}.png").is_file():
+                    lines += ["", f"![{label}: {caption}]({label}/{name}.png)"]
+    path = out / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("bags", nargs="+", metavar="BAG_DIR", help="bag directories (or their .mcap files)")
+    ap.add_argument("--out", required=True, help="output directory (report.md, one sub-directory per run)")
+    ap.add_argument("--config", help="the runs' ROS 2 parameter YAML, when a bag has no launcher params beside it "
+                                     f"(default {DEFAULT_CONFIG.relative_to(ROOT)})")
+    ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                    help="override one parameter of the runs' config (repeatable)")
+    ap.add_argument("--no-figures", action="store_true", help="metrics and report table only")
+    return ap.parse_args(argv)
+
+
+def analyse(bags: Sequence[Path], out: Path, args: argparse.Namespace) -> Path:
+    """Every bag, then the report; raises AnalysisError."""
+    taken: set[str] = set()
+    results, series = {}, {}
+    for bag in bags:
+        label = run_label(bag, taken)
+        results[label], series[label] = analyse_bag(bag, label, args, out)
+    overlays = {}
+    if len(series) > 1 and not args.no_figures:
+        start = time.perf_counter()
+        overlays = figures.overlay_figures(series, out)
+        progress(f"{len(overlays)} overlay figures in {time.perf_counter() - start:.2f} s")
+    path = report(out, results, overlays, not args.no_figures)
+    progress(f"report: {path}")
+    return path
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = parse_args(argv)
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        path = analyse([Path(b) for b in args.bags], out, args)
+    except AnalysisError as exc:
+        print(f"analyze.py: {exc}", file=sys.stderr)
+        return exc.code
+    except OSError as exc:
+        print(f"analyze.py: {exc.filename or out}: {exc.strerror}", file=sys.stderr)
+        return EXIT_BAG
+    print(path)
+    return EXIT_OK
+
+
+if __name__ == "__main__":
+    sys.exit(main())

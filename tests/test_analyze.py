@@ -1,0 +1,201 @@
+"""scripts/analyze.py and scripts/compare.py: bags -> metrics equal to the offline runner's, figures,
+report; bad inputs as one-line errors.
+
+One compare.py call records two experiments through the composed graph (case2_zero: NN and Case II
+gains; pid: no NN, PID attitude) over the whole 65 s scenario at a 100 Hz lockstep (6,500 ticks each,
+so every metric window is reached); the other tests reuse its bags.
+"""
+import json
+import re
+import shutil
+import subprocess
+import sys
+from dataclasses import fields
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PYTHON = str(ROOT / ".venv" / "bin" / "python")
+sys.path.insert(0, str(ROOT / "scripts"))
+
+from quad_msgs_py.topics import ACCEL_CMD, ACCEL_TRUE, ODOM, SIM_PARAMS  # noqa: E402
+from quad_mrac.bag_series import PER_POSITION_TICK, PER_TICK, by_tick, complete_ticks, series_from_bag  # noqa: E402
+from quad_mrac.closed_loop import ClosedLoop  # noqa: E402
+from quad_mrac.experiments import EXPERIMENTS  # noqa: E402
+from quad_mrac.figures import OVERLAY_FIGURES, RUN_FIGURES, envelope, mass_changes  # noqa: E402
+from quad_mrac.metrics import NN_MODES, TimeSeries, compute_metrics  # noqa: E402
+from quad_mrac.run_config import load_run_config  # noqa: E402
+from quad_sim.bag_reader import BagReader  # noqa: E402
+from quad_sim.bag_writer import BagWriter  # noqa: E402
+
+CONFIG = ROOT / "config" / "paper_T10.yaml"
+RUNS = ("case2_zero", "pid")
+GRAPH_RATES = ["/**.attitude_rate=100", "/**.position_rate=100"]  # what compare.py passes to launch.py
+NODE_RATES = ["simulator.attitude_rate=100", "attitude_controller.attitude_rate=100",  # the same, per node,
+              "trajectory_generator.position_rate=100", "position_controller.position_rate=100",  # for the
+              "flatness_converter.position_rate=100"]  # offline runner's load_run_config
+PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
+
+
+def analyze(*args):
+    return subprocess.run([PYTHON, str(ROOT / "scripts" / "analyze.py"), *map(str, args)],
+                          capture_output=True, text=True, timeout=120, cwd=ROOT)
+
+
+def assert_one_line_error(res, code: int, text: str) -> None:
+    assert res.returncode == code, res.stderr
+    assert "Traceback" not in res.stderr
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("analyze.py: ") and text in lines[0], res.stderr
+
+
+def offline_config(name: str):
+    return load_run_config(CONFIG, [*EXPERIMENTS[name], *NODE_RATES])
+
+
+@pytest.fixture(scope="module")
+def compared(tmp_path_factory):
+    out = tmp_path_factory.mktemp("compare")
+    cmd = [PYTHON, str(ROOT / "scripts" / "compare.py"), "--out", str(out), "--only", ",".join(RUNS), "--jobs", "2"]
+    for text in GRAPH_RATES:
+        cmd += ["--set", text]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=300, cwd=ROOT)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert res.stdout.strip() == str(out / "report" / "report.md")
+    return out
+
+
+def analysed(out: Path, name: str) -> dict:
+    return json.loads((out / "report" / name / "metrics.json").read_text())
+
+
+@pytest.mark.parametrize("name", RUNS)
+def test_bag_metrics_and_series_equal_the_offline_runners(compared, name):
+    cfg = offline_config(name)
+    offline = ClosedLoop(cfg).run()
+    series = series_from_bag(compared / name / "bag", cfg)
+    for f in fields(TimeSeries):  # bit-identical: the graph runs the offline loop's kernels
+        assert np.array_equal(getattr(series, f.name), getattr(offline.series, f.name)), f.name
+    expected = compute_metrics(offline.series, 1.0 / cfg.simulator.attitude_rate,
+                               cfg.position_controller.mode in NN_MODES, cfg.simulator.vehicle.gravity)
+    m = analysed(compared, name)
+    assert {k: m[k] for k in expected} == expected
+    windows = ("xy_ise", "z_err_30_35", "z_err_60_65", "max_tilt_deg") + (("delta_rms_err",) if name != "pid" else ())
+    assert all(expected[k] is not None for k in windows)  # the 65 s windows were reached
+    assert m["ticks"] == 6500 and m["status"] == "done" and not m["truncated"] and m["lost"] == {}
+    assert m["position_mode"] == cfg.position_controller.mode and m["config_origin"] == "launcher"
+    assert m["config"] == str(compared / name / "params.yaml")
+    launcher = json.loads((compared / name / "metrics.json").read_text())  # the launcher's own, same module
+    assert {k: launcher[k] for k in expected} == expected
+
+
+def test_mass_schedule_figures_and_report(compared):
+    report = (compared / "report" / "report.md").read_text()
+    for name in RUNS:
+        m = analysed(compared, name)
+        # /quad/sim/params: 1.2 m until 35 s, then m (config/paper_T10.yaml)
+        assert m["mass_changes"] == [{"t0": 35.0, "t1": 35.0, "mass_before": 0.063 * 1.2, "mass_after": 0.063}]
+        for fig in RUN_FIGURES:
+            assert (compared / "report" / name / f"{fig}.png").read_bytes()[:8] == PNG_MAGIC
+        row = next(line for line in report.splitlines() if line.startswith(f"| {name} |"))
+        assert f"| {m['position_mode']} | {m['attitude_mode']} | done |" in row and row.endswith("| complete |")
+        assert f"{m['xy_ise']:.4g}" in row
+    for fig in OVERLAY_FIGURES:
+        assert (compared / "report" / f"{fig}.png").read_bytes()[:8] == PNG_MAGIC
+    links = re.findall(r"\]\(([^)]+)\)", report)
+    assert len(links) == len(OVERLAY_FIGURES) + len(RUNS) * (len(RUN_FIGURES) + 1)
+    assert all((compared / "report" / link).is_file() for link in links)
+    assert "true mass 0.0756 -> 0.063 kg at t = 35 s" in report
+
+
+def test_position_rate_topics_are_held_between_their_ticks_and_a_cut_ends_the_series():
+    ticks = np.array([0, 2, 4])
+    values = np.array([[1.0], [2.0], [3.0]])
+    assert by_tick(ticks, values, 6, hold=True)[:, 0].tolist() == [1, 1, 2, 2, 3, 3]
+    assert by_tick(ticks, values, 6, hold=False)[:, 0].tolist() == [1, 0, 2, 0, 3, 0]
+    assert by_tick(ticks, values, 3, hold=True)[:, 0].tolist() == [1, 1, 2]  # beyond n: left out
+    every = np.arange(10)
+    full = {t.name: every for t in PER_TICK} | {t.name: every[::2] for t in PER_POSITION_TICK}
+    full[SIM_PARAMS.name] = np.array([0])
+    assert complete_ticks(full, 2) == 10
+    assert complete_ticks(full | {ACCEL_TRUE.name: every[:7]}, 2) == 7  # a per-tick topic cut at 7
+    assert complete_ticks(full | {ACCEL_CMD.name: np.array([0, 2])}, 2) == 4  # last held value covers 2, 3
+    assert complete_ticks(full | {SIM_PARAMS.name: np.array([], dtype=int)}, 2) == 0
+
+
+def test_mass_changes_find_steps_and_ramps():
+    series = TimeSeries.allocate(20, 0)
+    series.t[:] = np.arange(20) * 0.5
+    series.mass[:] = 2.0
+    series.mass[5:] = 1.0  # a step at tick 5
+    series.mass[10:15] = np.linspace(0.9, 0.5, 5)  # a ramp over ticks 10-14
+    series.mass[15:] = 0.5
+    series.inertia[18:] = 1e-4  # an inertia-only step
+    assert mass_changes(series) == [(2.5, 2.5, 2.0, 1.0), (5.0, 7.0, 1.0, 0.5), (9.0, 9.0, 0.5, 0.5)]
+    assert mass_changes(series.truncated(5)) == []
+
+
+def test_envelope_keeps_every_buckets_extremes():
+    rng = np.random.default_rng(3)
+    t = np.arange(10_007) * 1e-3
+    y = rng.standard_normal(t.size)
+    tt, yy = envelope(t, y, buckets=100)
+    assert len(tt) <= 2 * 100 + 7 + 1 and np.all(np.diff(tt) > 0)
+    size = t.size // 100
+    for b in range(100):
+        block = y[b * size:(b + 1) * size]
+        assert block.max() in yy and block.min() in yy
+    assert np.array_equal(yy, y[np.searchsorted(t, tt)])  # samples of the signal, not averages
+    short = np.arange(50.0)
+    assert envelope(short, short, buckets=100)[1] is short
+
+
+def test_truncated_bag_is_analysed_as_far_as_it_goes(compared, tmp_path):
+    run = tmp_path / "cut"  # as a SIGKILL leaves it: the MCAP cut short, no metadata.yaml
+    (run / "bag").mkdir(parents=True)
+    shutil.copy(compared / "pid" / "params.yaml", run / "params.yaml")
+    data = (compared / "pid" / "bag" / "bag_0.mcap").read_bytes()
+    (run / "bag" / "bag_0.mcap").write_bytes(data[:int(len(data) * 0.55)])
+    res = analyze(run / "bag", "--out", tmp_path / "report")
+    assert res.returncode == 0 and "Traceback" not in res.stderr, res.stderr
+    m = json.loads((tmp_path / "report" / "cut" / "metrics.json").read_text())
+    assert m["truncated"] and "messages before it are readable" in m["bag_problem"]
+    assert m["status"] == "aborted" and "truncated" in m["reason"]
+    assert 0 < m["ticks"] < 6500 and m["xy_ise"] is None  # the 65 s window was not reached
+    cfg = offline_config("pid")
+    full, cut = series_from_bag(compared / "pid" / "bag", cfg), series_from_bag(run / "bag", cfg)
+    assert len(cut.t) == m["ticks"]
+    for f in fields(TimeSeries):  # what it holds is the run's beginning, exactly
+        assert np.array_equal(getattr(cut, f.name), getattr(full, f.name)[:m["ticks"]]), f.name
+    report = (tmp_path / "report" / "report.md").read_text()
+    assert "| **truncated** |" in report and "**cut is truncated**" in report
+    assert (tmp_path / "report" / "cut" / "z.png").is_file()
+
+
+def test_missing_path_not_mcap_and_missing_topic_are_one_line_errors(compared, tmp_path):
+    assert_one_line_error(analyze(tmp_path / "nothing", "--out", tmp_path / "r"), 1,
+                          f"bag not found: {tmp_path / 'nothing'}")
+    fake = tmp_path / "fake"
+    fake.mkdir()
+    (fake / "fake_0.mcap").write_text("not a bag\n")
+    assert_one_line_error(analyze(fake, "--out", tmp_path / "r"), 1, "is not an MCAP file")
+    source = BagReader(compared / "pid" / "bag")
+    with BagWriter(tmp_path / "lacking") as writer:  # the run without /quad/accel_true
+        for info in source.topics.values():
+            if info.name != ACCEL_TRUE.name:
+                writer.add_topic(info.name, info.type, info.offered_qos_profiles, info.type_hash)
+        for msg in source.messages([t for t in source.topics if t != ACCEL_TRUE.name]):
+            writer.write(msg.topic, msg.data, msg.log_time, msg.publish_time)
+    res = analyze(tmp_path / "lacking", "--out", tmp_path / "r")
+    assert_one_line_error(res, 1, f"lacks topic {ACCEL_TRUE.name}")
+    assert ODOM.name in res.stderr  # it lists what the bag has
+
+
+def test_a_config_that_does_not_match_the_bag_or_is_invalid_is_refused(compared, tmp_path):
+    bag = compared / "pid" / "bag"
+    res = analyze(bag, "--out", tmp_path / "r", "--config", CONFIG)  # 1 kHz config, 100 Hz bag
+    assert_one_line_error(res, 1, "/quad/odom is not stamped every 1/attitude_rate = 1 ms (median step 10 ms)")
+    res = analyze(bag, "--out", tmp_path / "r", "--set", "position_controller.mode=fuzzy")
+    assert_one_line_error(res, 2, "position_controller: parameter 'mode' = 'fuzzy' is invalid")
