@@ -24,6 +24,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import multiprocessing
+import os
 import sys
 import time
 from dataclasses import replace
@@ -109,11 +111,42 @@ def analyse_bag(bag: Path, label: str, args: argparse.Namespace, out: Path) -> t
     (run_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
     note = " (TRUNCATED)" if rec.truncated else ""
     progress(f"{label}: {metrics['ticks']} ticks, {metrics['status']}{note}, read in {read_s:.2f} s")
-    if not args.no_figures:
-        start = time.perf_counter()
-        made = figures.run_figures(rec.series, run_dir, label)
-        progress(f"{label}: {len(made)} figures in {time.perf_counter() - start:.2f} s")
     return metrics, rec.series
+
+
+class Drawing:
+    """Each run's figures drawn half in this process and half in a forked one (which shares the
+    series, nothing is copied), at most ``jobs - 1`` forks at a time; a fork left drawing while
+    this process reads the next bag. With ``jobs`` = 1 everything is drawn here."""
+
+    def __init__(self, jobs: int) -> None:
+        self.jobs = jobs
+        self.forks: list[tuple[str, Any]] = []  # (run, process)
+        self.context = multiprocessing.get_context("fork")
+
+    def run(self, series: Any, out: Path, label: str) -> None:
+        start = time.perf_counter()
+        names = list(figures.RUN_FIGURES)
+        if self.jobs > 1 and len(series.t):
+            while len(self.forks) >= self.jobs - 1:
+                self._join(0)
+            proc = self.context.Process(target=figures.run_figures, args=(series, out, label, names[::2]))
+            proc.start()
+            self.forks.append((label, proc))
+            names = names[1::2]
+        figures.run_figures(series, out, label, names)
+        progress(f"{label}: figures in {time.perf_counter() - start:.2f} s"
+                 + (" (and a forked process drawing more)" if len(names) < len(figures.RUN_FIGURES) else ""))
+
+    def _join(self, i: int) -> None:
+        label, proc = self.forks.pop(i)
+        proc.join()
+        if proc.exitcode != 0:
+            raise AnalysisError(f"{label}: drawing its figures failed (exit code {proc.exitcode})", EXIT_BAG)
+
+    def wait(self) -> None:
+        while self.forks:
+            self._join(0)
 
 
 def _cell(value: Any, fmt: str) -> str:
@@ -181,21 +214,30 @@ def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
                     help="override one parameter of the runs' config (repeatable)")
     ap.add_argument("--no-figures", action="store_true", help="metrics and report table only")
-    return ap.parse_args(argv)
+    ap.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1),
+                    help="processes drawing figures (default: 2, or 1 on one core)")
+    args = ap.parse_args(argv)
+    if args.jobs < 1:
+        ap.error("--jobs must be at least 1")
+    return args
 
 
 def analyse(bags: Sequence[Path], out: Path, args: argparse.Namespace) -> Path:
     """Every bag, then the report; raises AnalysisError."""
     taken: set[str] = set()
     results, series = {}, {}
+    drawing = Drawing(args.jobs)
     for bag in bags:
         label = run_label(bag, taken)
         results[label], series[label] = analyse_bag(bag, label, args, out)
+        if not args.no_figures:
+            drawing.run(series[label], out / label, label)
     overlays = {}
     if len(series) > 1 and not args.no_figures:
         start = time.perf_counter()
         overlays = figures.overlay_figures(series, out)
         progress(f"{len(overlays)} overlay figures in {time.perf_counter() - start:.2f} s")
+    drawing.wait()
     path = report(out, results, overlays, not args.no_figures)
     progress(f"report: {path}")
     return path

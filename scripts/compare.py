@@ -141,7 +141,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if missing:
         print(f"[compare] no bag for {', '.join(missing)} (see {out}/<experiment>/logs)", file=sys.stderr)
     if bags:
-        analysis = argparse.Namespace(config=None, set=[], no_figures=False)
+        analysis = analyze.parse_args([str(b) for b in bags] + ["--out", str(out / "report")])
         try:
             report = analyze.analyse(bags, out / "report", analysis)
         except analyze.AnalysisError as exc:

@@ -180,14 +180,19 @@ RUN_FIGURES: dict[str, tuple[str, Callable[[TimeSeries, str, Sequence[MassChange
 """name -> (caption, builder(series, title, mass changes)); the PNG is ``<name>.png``."""
 
 
-def run_figures(series: TimeSeries, out: Path, label: str) -> dict[str, Path]:
-    """Every figure of RUN_FIGURES for one run into ``out``; {} for a run without a tick."""
+def run_figures(series: TimeSeries, out: Path, label: str,
+                names: Sequence[str] = tuple(RUN_FIGURES)) -> dict[str, Path]:
+    """The figures ``names`` of RUN_FIGURES (default: all) for one run into ``out``; {} for a run
+    without a tick."""
     if len(series.t) == 0:
         return {}
     out.mkdir(parents=True, exist_ok=True)
     changes = mass_changes(series)
-    return {name: _save(build(series, f"{label}: {caption}", changes), out / f"{name}.png")
-            for name, (caption, build) in RUN_FIGURES.items()}
+    made = {}
+    for name in names:
+        caption, build = RUN_FIGURES[name]
+        made[name] = _save(build(series, f"{label}: {caption}", changes), out / f"{name}.png")
+    return made
 
 
 # ---------------------------------------------------------------- several runs on shared axes
