@@ -8,7 +8,8 @@ One process per node (default: ``python -m <pkg>.nodes.<name>_node --ros-args ..
 nodes in one process on one executor (``--composed``). Every parameter is validated before
 anything starts. The run gets its own ROS_DOMAIN_ID and localhost-only discovery. A progress line
 (sim time, ticks, real-time factor) goes to stderr; Ctrl-C / SIGTERM stop everything cleanly (the
-recorder closes its bag). If a node dies the others are stopped and the launcher names it.
+recorder closes its bag). If a node dies the others are stopped and the launcher names it; a bag
+the recorder could not close (it was killed) is recovered from its complete chunks.
 
 Writes to DIR (--out; default: next to the bag, or runs/launch-<time>): params.yaml (what ran),
 status.json (the simulator's final status and every node's counts), metrics.json, logs/.
@@ -150,9 +151,28 @@ class Launch:
         finally:
             stop_all(self.children, STOP_GRACE)
 
+    def _recover_bag(self) -> str:
+        """A bag the recorder did not close (it was killed): rewrite it complete from every intact
+        chunk (quad_sim.bag_writer.recover), so every reader opens it; returns what was done."""
+        if self.bag is None or not self.bag.is_dir() or (self.bag / "metadata.yaml").is_file():
+            return ""
+        from quad_sim.bag_reader import BagError
+        from quad_sim.bag_writer import recover
+        try:
+            found = recover(self.bag)
+        except BagError as exc:
+            return f"bag not closed by the recorder and not recoverable: {exc}"
+        note = (f"bag not closed by the recorder: recovered {sum(found.counts.values())} messages from its "
+                f"complete chunks ({found.dropped_bytes} damaged bytes dropped; the chunk being filled was lost)")
+        print(f"[launch] {note}", file=sys.stderr)
+        return note
+
     def _report(self, setup, status_file: Path, died: str | None) -> int:
         status = json.loads(status_file.read_text()) if status_file.is_file() else None
+        bag_note = self._recover_bag()
         metrics = run_metrics_from_status(setup.run, status, self.bag, died, self.stop_signal, self.args.check_offline)
+        if bag_note:
+            metrics["bag_note"] = bag_note
         (self.out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         print(json.dumps(metrics, indent=2))
         print(f"[launch] {metrics['status']}: {metrics['reason']} (metrics: {self.out / 'metrics.json'})",

@@ -328,16 +328,24 @@ def encode_attitude_telemetry(encoder: JointStateEncoder, torque: np.ndarray, x_
 
 # ---------------------------------------------------------------- decoding
 @kernel
+def fixed_bytes_match(data: bytes, plan: np.ndarray) -> bool:
+    """Whether ``data`` holds at least plan[0] bytes and the fixed bytes (strings, counts) of a
+    layout: plan = [size, n_fixed, (position, byte) * n_fixed, ...] (quad_msgs_py.validation too)."""
+    if len(data) < plan[0]:
+        return False
+    for i in range(plan[1]):
+        if data[plan[2 + 2 * i]] != plan[3 + 2 * i]:
+            return False
+    return True
+
+
+@kernel
 def _gather(data: bytes, plan: np.ndarray, scratch: np.ndarray) -> bool:
     """Check the fixed bytes of a layout and copy its wanted double blocks into ``scratch`` (uint8,
     8-byte aligned). plan: [size, n_fixed, (position, byte) * n_fixed, n_spans, (offset, length) * n_spans]."""
-    if len(data) < plan[0]:
+    if not fixed_bytes_match(data, plan):
         return False
-    n_fixed = plan[1]
-    for i in range(n_fixed):
-        if data[plan[2 + 2 * i]] != plan[3 + 2 * i]:
-            return False
-    at = 2 + 2 * n_fixed
+    at = 2 + 2 * plan[1]
     n = 0
     for j in range(plan[at]):
         off, length = plan[at + 1 + 2 * j], plan[at + 2 + 2 * j]

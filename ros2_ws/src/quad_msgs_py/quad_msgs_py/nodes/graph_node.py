@@ -4,7 +4,9 @@
 that count what they publish and subscriptions that hand over the bytes (quad_msgs_py.codecs
 encodes and decodes them: no rclpy message objects on the per-tick path); a wall-clock timer for
 compute statistics; and the :class:`Handshake` of quad_msgs_py.nodes.handshake. Any rclpy node
-(the recorder too) can take part in the handshake with ``Handshake(node)``.
+(the recorder too) can take part in the handshake with ``Handshake(node)``. Every input passes
+quad_msgs_py.validation before a node computes from it; a rejected one is ignored and reported on
+/diagnostics (:meth:`GraphNode.reject`).
 """
 from __future__ import annotations
 
@@ -17,13 +19,14 @@ from rclpy.time import Time
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from quad_msgs_py import codecs
+from quad_msgs_py import codecs, validation
 from quad_msgs_py.codecs import DiagnosticStatus, new_status, status_values
 from quad_msgs_py.nodes import handshake as hs
 from quad_msgs_py.nodes.lockstep import TickInputs, TickSchedule
 from quad_msgs_py.nodes.parameters import declare_parameters
-from quad_msgs_py.topics import (CLOCK, CONTROL_NODES, GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS, SIMULATOR, QosSpec, Topic,
-                                 message_class)
+from quad_msgs_py.topics import (CLOCK, CONTROL_NODES, DIAGNOSTICS, GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS,
+                                 SIMULATOR, QosSpec, Topic, message_class)
+from quad_msgs_py.validation import Rejected, check_message, check_stamp, rejection_message
 
 _GRAPH_TOPIC_NAMES = frozenset(t.name for t in GRAPH_TOPICS)
 STEADY = ClockType.STEADY_TIME
@@ -144,14 +147,16 @@ class SimClock:
 
 class CountedPublisher:
     """A raw publisher of one graph topic that counts what it publishes."""
-    __slots__ = ("topic", "count", "_publish")
+    __slots__ = ("topic", "count", "rclpy_publisher", "_publish")
 
     def __init__(self, node: Node, topic: Topic) -> None:
         self.topic = topic.name
         self.count = 0
-        self._publish = node.create_publisher(message_class(topic.type), topic.name, rclpy_qos(GRAPH_QOS)).publish
+        self.rclpy_publisher = node.create_publisher(message_class(topic.type), topic.name, rclpy_qos(GRAPH_QOS))
+        self._publish = self.rclpy_publisher.publish
 
-    def publish(self, data: bytes) -> None:
+    def publish(self, data: Any) -> None:
+        """Publish serialized bytes (or, off the per-tick path, a message object)."""
         self.count += 1
         self._publish(data)
 
@@ -170,11 +175,13 @@ class GraphNode(Node):
     use, which would otherwise land in tick 0's wall time)."""
 
     READS_CLOCK = True
+    schedule: TickSchedule | None = None  # set by nodes that know the lockstep's ticks (checks /clock)
 
     def __init__(self, name: str, param_classes: Sequence[type], **node_kwargs: Any) -> None:
         super().__init__(name, **node_kwargs)
         self.params = declare_parameters(self, param_classes)
         codecs.warm_up()
+        validation.warm_up()
         self.sim_clock = SimClock()
         self._clock_sub = None
         sim_time = self.sim_clock.adopt(self)
@@ -188,6 +195,9 @@ class GraphNode(Node):
         self.compute_s = 0.0
         self.compute_max_s = 0.0
         self._tick_start = 0.0
+        self.diagnostics = self.publisher(DIAGNOSTICS)  # input rejections (the simulator: its run status too)
+        self.rejected = 0  # input messages rejected (quad_msgs_py.validation)
+        self._newest_clock = -1
         self.handshake = self.make_handshake()
 
     def make_handshake(self) -> Handshake:
@@ -195,7 +205,16 @@ class GraphNode(Node):
 
     # -- sim time
     def _on_clock(self, data: bytes) -> None:
-        stamp = codecs.stamp_of(data)
+        try:
+            stamp = check_message(CLOCK.name, data)
+            if self.schedule is not None:
+                check_stamp(CLOCK.name, stamp, self.schedule.tick_dt, self._newest_clock, 4 * self.schedule.decimation)
+            elif stamp <= self._newest_clock:
+                raise Rejected(CLOCK.name, f"stale: stamped {stamp} ns after {self._newest_clock} ns", stamp)
+        except Rejected as exc:
+            self.reject(exc)
+            return
+        self._newest_clock = stamp
         self.sim_clock.set(stamp)
         self.on_clock(stamp)
 
@@ -222,11 +241,22 @@ class GraphNode(Node):
         inputs = TickInputs(schedule, needs, [t.name for t in topics])
         for topic in topics:
             def on_message(data: bytes, name: str = topic.name) -> None:
-                tick = inputs.offer(name, data)
+                try:
+                    tick = inputs.offer(name, data)
+                except Rejected as exc:
+                    self.reject(exc)
+                    return
                 if tick is not None:
                     self.tick_started()
                     on_tick(*tick)
             self.subscribe(topic, on_message)
+
+    def reject(self, rejected: Rejected) -> None:
+        """An input message refused: ignore it, say why (log, and WARN on /diagnostics)."""
+        self.rejected += 1
+        self.get_logger().warning(f"rejected {rejected}", throttle_duration_sec=1.0)
+        stamp = self.get_clock().now().nanoseconds
+        self.diagnostics.publish(rejection_message(self.get_name(), rejected, self.rejected, stamp))
 
     # -- statistics
     def tick_started(self) -> None:
@@ -243,7 +273,9 @@ class GraphNode(Node):
         return {name: pub.count for name, pub in self.publishers_by_topic.items()}
 
     def final_values(self) -> dict[str, Any]:
-        return hs.final_values(self.published(), self.ticks, self.compute_s, self.compute_max_s)
+        values = hs.final_values(self.published(), self.ticks, self.compute_s, self.compute_max_s)
+        values["rejected"] = self.rejected
+        return values
 
     # -- end
     def on_run_end(self, status: str) -> None:

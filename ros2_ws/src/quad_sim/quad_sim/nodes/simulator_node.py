@@ -175,7 +175,7 @@ class SimulatorNode(GraphNode):
     def _on_diagnostics(self, msg: Any) -> None:
         for status in msg.status:
             if status.level == codecs.WARN:  # a rejection (run statuses are OK or ERROR)
-                self._last_rejection = f"{status.name} {status.message}"
+                self._last_rejection = f"{status.hardware_id} {status.message}"
 
     # -- end
     def end(self, status: str, reason: str) -> None:

@@ -1,0 +1,455 @@
+"""Bad messages on the graph's input topics (quad_msgs_py.validation, issue 5).
+
+The checks themselves, case by case (fast, no ROS); the simulator aborting on a lockstep that a
+rejection starved, naming it; and one whole graph (composed) with a foreign rclpy node publishing
+every kind of bad message on every input topic during the run: each is rejected with a WARN on
+/diagnostics that says why, the run ends ``done``, and what the graph's own nodes published is
+identical, message by message, to a run without the intruder (no foreign value reached the plant).
+"""
+import json
+import math
+import os
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+import quad_msgs_py.nodes  # noqa: E402,F401  (AMENT_PREFIX_PATH, ROS_DISTRO)
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rclpy.experimental import EventsExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
+from rclpy.task import Future  # noqa: E402
+
+from faults import Run, bag_differences, bag_messages, genuine  # noqa: E402
+from launcher.domain import DomainLease  # noqa: E402
+from quad_msgs_py import codecs  # noqa: E402
+from quad_msgs_py.nodes import handshake as hs  # noqa: E402
+from quad_msgs_py.nodes.graph_node import rclpy_qos  # noqa: E402
+from quad_msgs_py.nodes.lockstep import TickInputs, TickSchedule, on_position_ticks  # noqa: E402
+from quad_msgs_py.topics import (ACCEL_CMD, ATTITUDE_CMD, CLOCK, CONTROL_NODES, DIAGNOSTICS, GRAPH_QOS,  # noqa: E402
+                                 GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS, MOTOR_CMD, ODOM, REFERENCE,
+                                 message_class)
+from quad_msgs_py.validation import CHECKS, Rejected, check_expected_stamp, check_message, check_stamp  # noqa: E402
+from quad_sim.bag_reader import BagReader  # noqa: E402
+from quad_sim.nodes.simulator_node import SimulatorNode  # noqa: E402
+
+MS = 1_000_000  # one tick of the 1 kHz lockstep [ns]
+
+
+def good(topic: str, stamp: int) -> bytes:
+    """A valid message of an input topic (a plausible hover)."""
+    if topic == CLOCK.name:
+        return codecs.ClockEncoder().encode(stamp)
+    if topic == ODOM.name:
+        return codecs.OdometryEncoder().encode(stamp, np.array([1.0, 0, 1.1, 0.01, -0.02, 0.7, 0, 0, 0, 0, 0, 0]))
+    if topic == REFERENCE.name:
+        return codecs.ReferenceEncoder().encode(stamp, np.array([1.0, 0, 1.1, 0.785, 0, 0, 0, 0, 0, 0]))
+    if topic == ACCEL_CMD.name:
+        return codecs.Vector3Encoder(ACCEL_CMD.name, accel=True).encode(stamp, np.array([0.1, -0.2, 0.3]))
+    enc = codecs.attitude_cmd_encoder() if topic == ATTITUDE_CMD.name else codecs.motor_cmd_encoder()
+    for values in enc.values.values():
+        values[:] = 0.3 if topic == ATTITUDE_CMD.name else 1500.0
+    return enc.encode(stamp)
+
+
+def with_value(data: bytes, topic: str, block: str, index: int, value: float) -> bytes:
+    raw = bytearray(data)
+    off = CHECKS[topic].layout.blocks[block][0] + 8 * index
+    raw[off:off + 8] = np.float64(value).tobytes()
+    return bytes(raw)
+
+
+def three_names(topic: str, stamp: int) -> bytes:
+    """The topic's JointState with only its first three names (and values)."""
+    names = codecs.ROTOR_NAMES if topic == MOTOR_CMD.name else codecs.ATTITUDE_CMD_NAMES
+    fields = ("velocity", "effort") if topic == MOTOR_CMD.name else ("position",)
+    enc = codecs.JointStateEncoder(topic, names[:3], fields)
+    for values in enc.values.values():
+        values[:] = 1.0
+    return enc.encode(stamp)
+
+
+INPUTS = (ODOM.name, REFERENCE.name, ACCEL_CMD.name, ATTITUDE_CMD.name, MOTOR_CMD.name)
+
+
+# ---------------------------------------------------------------- the checks, case by case
+@pytest.mark.parametrize("topic", [CLOCK.name, *INPUTS])
+def test_every_valid_input_passes_and_gives_its_stamp(topic):
+    assert check_message(topic, good(topic, 42 * MS)) == 42 * MS
+
+
+@pytest.mark.parametrize("value,word", [(math.nan, "nan"), (math.inf, "inf"), (-math.inf, "-inf")])
+@pytest.mark.parametrize("topic", INPUTS)
+def test_a_non_finite_value_in_any_field_is_rejected_naming_the_field(topic, value, word):
+    layout = CHECKS[topic].layout
+    for block, (_, count) in layout.blocks.items():
+        for index in {0, count - 1}:
+            with pytest.raises(Rejected) as err:
+                check_message(topic, with_value(good(topic, 0), topic, block, index, value))
+            assert str(err.value) == f"{topic}: {block}[{index}] is {word} (every value must be finite)"
+
+
+@pytest.mark.parametrize("topic,field", [(ODOM.name, "frame_id"), (REFERENCE.name, "frame_id"),
+                                         (ACCEL_CMD.name, "frame_id"), (ODOM.name, "child_frame_id")])
+def test_a_wrong_frame_id_is_rejected_naming_both_frames(topic, field):
+    data = good(topic, 0)
+    if field == "frame_id":
+        bad, expected = data.replace(b"world\0", b"earth\0", 1), "frame_id 'earth', expected 'world'"
+    else:
+        bad, expected = data.replace(b"base_link\0", b"base_lank\0", 1), "child_frame_id 'base_lank', expected 'base_link'"
+    with pytest.raises(Rejected, match=f"^{topic}: {expected}$"):
+        check_message(topic, bad)
+    from nav_msgs.msg import Odometry  # a frame id of another length, as another rclpy node sends it
+    if topic == ODOM.name and field == "frame_id":
+        msg = Odometry()
+        msg.header.frame_id, msg.child_frame_id, msg.pose.pose.orientation.w = "map", "base_link", 1.0
+        with pytest.raises(Rejected, match="frame_id 'map', expected 'world'"):
+            check_message(topic, serialize_message(msg))
+
+
+@pytest.mark.parametrize("topic", [MOTOR_CMD.name, ATTITUDE_CMD.name])
+def test_a_joint_state_with_three_joints_is_rejected_naming_them(topic):
+    with pytest.raises(Rejected) as err:
+        check_message(topic, three_names(topic, 0))
+    names = list(codecs.ROTOR_NAMES if topic == MOTOR_CMD.name else codecs.ATTITUDE_CMD_NAMES)
+    assert str(err.value) == f"{topic}: 3 joint names {names[:3]}, expected 4: {names}"
+
+
+def test_a_joint_state_with_an_array_of_the_wrong_length_is_rejected():
+    from sensor_msgs.msg import JointState
+    msg = JointState(name=list(codecs.ROTOR_NAMES), velocity=[1500.0] * 3, effort=[0.1] * 4)
+    with pytest.raises(Rejected, match="velocity has 3 values, expected 4"):
+        check_message(MOTOR_CMD.name, serialize_message(msg))
+    msg.velocity = [1500.0] * 4  # the same message, right: accepted from any rclpy publisher
+    assert check_message(MOTOR_CMD.name, serialize_message(msg)) == 0
+
+
+@pytest.mark.parametrize("topic", [ODOM.name, REFERENCE.name])
+def test_an_attitude_that_is_not_a_unit_quaternion_is_rejected(topic):
+    block = "pose" if topic == ODOM.name else "transform"
+    data = with_value(good(topic, 0), topic, block, 6, 2.0)  # w
+    with pytest.raises(Rejected, match=rf"{block}\[3:7\] quaternion has norm 2\.\d+ \(must be 1 within 1e-06\)"):
+        check_message(topic, data)
+
+
+@pytest.mark.parametrize("topic", [CLOCK.name, *INPUTS])
+def test_a_truncated_message_is_rejected_with_its_size(topic):
+    data = good(topic, 0)
+    with pytest.raises(Rejected, match=f"{len(data) - 8} bytes"):
+        check_message(topic, data[:-8])
+
+
+def test_stamps_off_the_grid_stale_duplicate_and_future_are_rejected():
+    dt = 0.001
+    assert check_stamp(ODOM.name, 7 * MS, dt, 6 * MS, 4) == 7
+    assert check_stamp(ODOM.name, 0, dt, -1, 4) == 0  # the first tick
+    cases = [(7 * MS + 1, 6 * MS, "stamped 7000001 ns (t = 0.007 s), which is no tick of the 1000 Hz lockstep"),
+             (5 * MS, 6 * MS, "stale: stamped 5000000 ns (t = 0.005 s), tick 5, but tick 6 is computed already"),
+             (6 * MS, 6 * MS, "duplicate: stamped 6000000 ns (t = 0.006 s), tick 6, which is computed already"),
+             (11 * MS, 6 * MS, "future: stamped 11000000 ns (t = 0.011 s), tick 11, more than 4 ticks after tick 6"),
+             (5 * MS, -1, "future: stamped 5000000 ns (t = 0.005 s), tick 5, more than 4 ticks after tick 0"),
+             (-MS, -1, "which is no tick")]
+    for stamp, newest, reason in cases:
+        with pytest.raises(Rejected, match=reason.replace("(", r"\(").replace(")", r"\)")):
+            check_stamp(ODOM.name, stamp, dt, newest, 4)
+    with pytest.raises(Rejected, match=r"^/quad/motor_cmd: stale: stamped 3000000 ns .* while waiting for 4000000 ns"):
+        check_expected_stamp(MOTOR_CMD.name, 3 * MS, 4 * MS)
+    with pytest.raises(Rejected, match="future"):
+        check_expected_stamp(MOTOR_CMD.name, 5 * MS, 4 * MS)
+
+
+def test_tick_inputs_ignore_a_rejected_message_and_go_on():
+    schedule = TickSchedule(1000.0, 500.0)
+    inputs = TickInputs(schedule, on_position_ticks(schedule, (ODOM.name, REFERENCE.name)), (ODOM.name, REFERENCE.name))
+    ref = good(REFERENCE.name, 2 * MS)
+    assert inputs.offer(REFERENCE.name, ref) is None  # early: waits for tick 2
+    with pytest.raises(Rejected, match="duplicate: two messages stamped 2000000 ns"):
+        inputs.offer(REFERENCE.name, ref)
+    with pytest.raises(Rejected, match="is nan"):
+        inputs.offer(ODOM.name, with_value(good(ODOM.name, 2 * MS), ODOM.name, "twist", 0, math.nan))
+    with pytest.raises(Rejected, match="future: .* more than 8 ticks after tick 0"):  # 4 position periods
+        inputs.offer(ODOM.name, good(ODOM.name, 10 * MS))
+    odom = good(ODOM.name, 2 * MS)
+    assert inputs.offer(ODOM.name, odom) == (2 * MS, [odom, ref])  # the valid ones, untouched
+    with pytest.raises(Rejected, match="duplicate: .* tick 2, which is computed already"):
+        inputs.offer(ODOM.name, odom)
+    with pytest.raises(Rejected, match="stale"):
+        inputs.offer(REFERENCE.name, good(REFERENCE.name, 0))
+
+
+# ---------------------------------------------------------------- a starved lockstep aborts naming why
+@pytest.fixture(scope="module")
+def ctx():
+    lease = DomainLease()
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    context = Context()
+    rclpy.init(context=context, domain_id=lease.id, args=["--ros-args", "-p", "use_sim_time:=true"])
+    yield context
+    rclpy.shutdown(context=context)
+    lease.release()
+
+
+def spin_until(executor, done, timeout=15.0) -> None:
+    end = time.monotonic() + timeout
+    while not done():
+        assert time.monotonic() < end, "timed out"
+        executor.spin_once(timeout_sec=0.01)
+
+
+class Local:
+    """A node under test and a foreign node (raw publishers of ``inputs``, raw subscriptions to
+    ``outputs``, and /diagnostics) on one executor, matched."""
+
+    def __init__(self, ctx, node, inputs, outputs) -> None:
+        self.node, self.me = node, Node("intruder", context=ctx)
+        qos = rclpy_qos(GRAPH_QOS)
+        self.pub = {t.name: self.me.create_publisher(message_class(t.type), t.name, qos) for t in inputs}
+        self.got = {t.name: [] for t in outputs}
+        for t in outputs:
+            self.me.create_subscription(message_class(t.type), t.name, self.got[t.name].append, qos, raw=True)
+        self.diagnostics = []
+        self.me.create_subscription(message_class(DIAGNOSTICS.type), DIAGNOSTICS.name, self.diagnostics.append, qos)
+        self.executor = EventsExecutor(context=ctx)
+        self.executor.add_node(node)
+        self.executor.add_node(self.me)
+        self.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in self.pub.values())
+                        and all(self.me.count_publishers(t) >= 1 for t in (*self.got, DIAGNOSTICS.name)))
+
+    def spin_until(self, done) -> None:
+        spin_until(self.executor, done)
+
+    def warnings(self) -> list:
+        return [s for m in self.diagnostics for s in m.status if s.level == codecs.WARN]
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self.me.destroy_node()
+
+
+def test_a_nan_motor_command_never_reaches_the_plant_and_the_abort_names_it(ctx):
+    sim = SimulatorNode(context=ctx, parameter_overrides=[Parameter("input_timeout", value=0.5),
+                                                          Parameter("final_timeout", value=0.2)])
+    g = Local(ctx, sim, (MOTOR_CMD,), (ODOM,))
+    status = g.me.create_publisher(message_class(GRAPH_STATUS.type), GRAPH_STATUS.name, rclpy_qos(HANDSHAKE_QOS))
+    try:
+        for name in CONTROL_NODES:  # stand in for the control nodes in the start handshake
+            values = {f"pub.{t.name}": "1" for t in GRAPH_TOPICS if t.publisher == name}
+            status.publish(codecs.new_status(name, hs.READY, values))
+        g.spin_until(lambda: len(g.got[ODOM.name]) == 1)
+        state = sim.sim.state.copy()
+        g.pub[MOTOR_CMD.name].publish(with_value(good(MOTOR_CMD.name, 0), MOTOR_CMD.name, "velocity", 2, math.nan))
+        g.spin_until(lambda: sim.finished)
+        g.spin_until(lambda: any((codecs.decode_run_status(m) or codecs.RunStatus("", "", 0, 0, 0, {})).status
+                                 == "aborted" for m in g.diagnostics))
+        assert sim.sim.k == 0 and np.array_equal(sim.sim.state, state)  # the plant never stepped
+        warn = g.warnings()
+        assert [s.message for s in warn] == ["rejected /quad/motor_cmd: velocity[2] is nan (every value must be finite)"]
+        assert {kv.key: kv.value for kv in warn[0].values}["stamp"] == "0"
+        run = codecs.decode_run_status(g.diagnostics[-1])
+        assert run.reason.startswith("no /quad/motor_cmd for tick 0 (t = 0.000 s) within 0.5 s; last rejected input: "
+                                     "simulator rejected /quad/motor_cmd: velocity[2] is nan")
+        assert sim.exit_code == 3 and sim.rejected == 1
+    finally:
+        g.close()
+
+
+def test_a_controller_warns_of_a_duplicate_and_computes_from_the_first(ctx):
+    from quad_mrac.nodes.position_controller_node import PositionControllerNode
+    from quad_mrac.position_controller_template import PositionControllerParams
+    from quad_mrac.position_controllers import make_position_controller
+    node = PositionControllerNode(context=ctx)
+    g = Local(ctx, node, (ODOM, REFERENCE), (ACCEL_CMD,))
+    try:
+        ref = good(REFERENCE.name, 0)
+        g.pub[REFERENCE.name].publish(ref)
+        g.pub[REFERENCE.name].publish(with_value(ref, REFERENCE.name, "transform", 0, 5.0))  # same stamp, other values
+        g.spin_until(lambda: g.diagnostics)
+        g.pub[ODOM.name].publish(good(ODOM.name, 0))
+        g.spin_until(lambda: g.got[ACCEL_CMD.name])
+        (status,) = g.warnings()
+        assert status.name == "position_controller/inputs"
+        assert status.message == "rejected /quad/reference: duplicate: two messages stamped 0 ns"
+        state, r, u = np.empty(12), np.empty(10), np.empty(3)
+        codecs.decode_odometry(good(ODOM.name, 0), state)
+        codecs.decode_reference(ref, r)
+        codecs.decode_accel(g.got[ACCEL_CMD.name][0], u)
+        assert np.array_equal(u, make_position_controller(PositionControllerParams()).update(state, r))
+        assert len(g.got[ACCEL_CMD.name]) == 1 and node.rejected == 1
+    finally:
+        g.close()
+
+
+# ---------------------------------------------------------------- a whole graph with an intruder
+# (case, topic, node that must reject it, words its reason holds): every bad message the intruder sends
+CASES = [
+    ("odom-nan", ODOM.name, "position_controller", "is nan"),
+    ("odom-inf", ODOM.name, "attitude_controller", "is inf"),
+    ("odom-frame", ODOM.name, "flatness_converter", "frame_id 'earth', expected 'world'"),
+    ("odom-quaternion", ODOM.name, "attitude_controller", "quaternion has norm"),
+    ("odom-off-grid", ODOM.name, "position_controller", "which is no tick"),
+    ("reference-nan", REFERENCE.name, "position_controller", "is nan"),
+    ("reference-stale", REFERENCE.name, "flatness_converter", "stale"),
+    ("reference-duplicate", REFERENCE.name, "position_controller", "duplicate|stale"),
+    ("reference-future", REFERENCE.name, "position_controller", "future"),
+    ("accel-nan", ACCEL_CMD.name, "flatness_converter", "is nan"),
+    ("accel-frame", ACCEL_CMD.name, "flatness_converter", "frame_id 'earth', expected 'world'"),
+    ("attitude-three-joints", ATTITUDE_CMD.name, "attitude_controller", "3 joint names"),
+    ("attitude-inf", ATTITUDE_CMD.name, "attitude_controller", "is inf"),
+    ("motor-three-rotors", MOTOR_CMD.name, "simulator", "3 joint names"),
+    ("motor-nan", MOTOR_CMD.name, "simulator", "is nan"),
+    ("motor-stale", MOTOR_CMD.name, "simulator", "stale"),
+    ("motor-future", MOTOR_CMD.name, "simulator", "future"),
+    ("clock-stale", CLOCK.name, "trajectory_generator", "stale"),
+    ("clock-duplicate", CLOCK.name, "trajectory_generator", "duplicate|stale"),
+    ("clock-future", CLOCK.name, "trajectory_generator", "future"),
+    ("clock-truncated", CLOCK.name, "trajectory_generator", "bytes, expected"),
+]
+FUTURE = 10**6  # ticks ahead: past the end of the run
+
+
+def bad_message(case: str, k: int, last_reference: bytes | None) -> bytes | None:
+    """The intruder's message of ``case`` when the graph is at tick k (None: nothing to copy yet)."""
+    kind = case.split("-", 1)[1]
+    topic = next(t for c, t, _, _ in CASES if c == case)
+    now, soon = k * MS, (k + 1) * MS
+    if kind == "nan":
+        block = {ODOM.name: "twist", REFERENCE.name: "velocity", ACCEL_CMD.name: "accel", MOTOR_CMD.name: "velocity"}[topic]
+        return with_value(good(topic, soon), topic, block, 1, math.nan)
+    if kind == "inf":
+        block = "pose" if topic == ODOM.name else "position"
+        return with_value(good(topic, soon), topic, block, 0, math.inf)
+    if kind == "frame":
+        return good(topic, soon).replace(b"world\0", b"earth\0", 1)
+    if kind == "quaternion":
+        return with_value(good(topic, soon), topic, "pose", 6, 0.5)
+    if kind == "off-grid":
+        return good(topic, soon + MS // 2)
+    if kind in ("three-joints", "three-rotors"):
+        return three_names(topic, soon)
+    if kind == "stale":
+        return good(topic, max(0, k - 10) * MS)
+    if kind == "duplicate":
+        return last_reference if topic == REFERENCE.name else good(topic, now)
+    if kind == "future":
+        return good(topic, (k + FUTURE) * MS)
+    if kind == "truncated":
+        return good(topic, now)[:8]
+    raise AssertionError(case)
+
+
+class Intruder:
+    """A foreign rclpy node in the run's domain: on every 10th /clock it publishes the next bad message."""
+
+    def __init__(self, domain: int) -> None:
+        os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+        self.ctx = Context()
+        rclpy.init(context=self.ctx, domain_id=domain)
+        self.node = Node("intruder", context=self.ctx)
+        qos = rclpy_qos(GRAPH_QOS)
+        topics = {t.name: t for t in GRAPH_TOPICS}
+        self.pub = {name: self.node.create_publisher(message_class(topics[name].type), name, qos)
+                    for name in (CLOCK.name, *INPUTS)}
+        self.node.create_subscription(message_class(CLOCK.type), CLOCK.name, self._on_clock, qos, raw=True)
+        self.node.create_subscription(message_class(REFERENCE.type), REFERENCE.name, self._on_reference, qos, raw=True)
+        self.executor = EventsExecutor(context=self.ctx)
+        self.executor.add_node(self.node)
+        self.sent: dict[str, int] = {c: 0 for c, *_ in CASES}
+        self.clocks = 0  # /clock messages of the graph seen
+        self._newest, self._reference = -1, None
+
+    def _on_reference(self, data: bytes) -> None:
+        self._reference = bytes(data)
+
+    def _on_clock(self, data: bytes) -> None:
+        if len(data) < 12:  # its own truncated clock
+            return
+        k = round(codecs.stamp_of(data) / MS)
+        if self._newest >= 0 and not self._newest < k < self._newest + 100:  # its own stale or future clocks
+            return
+        self._newest = k
+        self.clocks += 1
+        if k % 10:
+            return
+        case, topic, *_ = CASES[(k // 10) % len(CASES)]
+        msg = bad_message(case, k, self._reference)
+        if msg is not None and self.pub[topic].get_subscription_count() > 0:
+            self.pub[topic].publish(msg)
+            self.sent[case] += 1
+
+    def spin_while(self, run: Run) -> None:
+        never = Future()  # callbacks back to back (spin_once would fall behind the 1 kHz graph)
+        while run.proc.poll() is None:
+            self.executor.spin_until_future_complete(never, timeout_sec=0.05)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.ctx)
+
+
+DURATION = 1.5  # s of sim time: every case about 7 times (21 cases, one every 10 ticks)
+
+
+@pytest.fixture(scope="module")
+def intruded(tmp_path_factory):
+    """(the run with the intruder, the same run without it, what the intruder sent)."""
+    base = tmp_path_factory.mktemp("intruded")
+    args = ("--composed", "--duration", str(DURATION))
+    clean = Run(base / "clean", *args)
+    run = Run(base / "intruded", *args)
+    end = time.monotonic() + 60
+    while run.domain is None and time.monotonic() < end:
+        time.sleep(0.05)
+    intruder = Intruder(run.domain)
+    try:
+        intruder.spin_while(run)
+    finally:
+        intruder.close()
+    assert run.wait() == 0, run.stderr[-3000:]
+    assert clean.wait() == 0, clean.stderr[-3000:]
+    return run, clean, intruder.sent
+
+
+def rejections(run: Run) -> list[tuple[str, str, str]]:
+    """(node, topic, reason) of every WARN on /diagnostics in the run's bag."""
+    out = []
+    for m in BagReader(run.out / "bag").decoded([DIAGNOSTICS.name]):
+        for s in m.message.status:
+            if s.level == 1:
+                values = {kv.key: kv.value for kv in s.values}
+                out.append((values["node"], values["topic"], values["reason"]))
+    return out
+
+
+def test_the_intruded_run_goes_on_and_its_own_messages_equal_the_clean_run(intruded):
+    run, clean, sent = intruded
+    m = run.metrics()
+    assert m["status"] == "done" and m["ticks"] == round(DURATION * 1000)
+    assert all(n >= 1 for n in sent.values()), sent
+    last = (m["ticks"] - 1) * MS
+    ours, reference = genuine(bag_messages(run.out / "bag"), last + MS), bag_messages(clean.out / "bag")
+    assert bag_differences(ours, reference) == []  # nothing foreign reached any node's output or the plant
+    motor = np.empty(4)
+    for data in ours[MOTOR_CMD.name]:
+        codecs.decode_motor_cmd(data, motor)
+        assert np.isfinite(motor).all()
+    finals = json.loads((run.out / "status.json").read_text())["nodes"]
+    for node in {node for _, _, node, _ in CASES}:  # each node counts its rejections
+        assert int(finals[node]["rejected"]) > 0
+
+
+@pytest.mark.parametrize("case,topic,node,words", CASES, ids=[c[0] for c in CASES])
+def test_each_bad_message_is_rejected_with_a_warning_that_says_why(intruded, case, topic, node, words):
+    run, _, sent = intruded
+    assert sent[case] >= 1
+    found = [reason for name, t, reason in rejections(run) if name == node and t == topic and re.search(words, reason)]
+    assert found, f"{node} reported no rejection of {topic} with '{words}'"
