@@ -6,7 +6,8 @@ start handshake as the graph (the nodes are GraphNodes), and the same traffic: e
 /clock, /quad/odom, /quad/motor_cmd, /quad/attitude/telemetry, /quad/accel_true; on position ticks
 (k % (attitude_rate / position_rate) == 0) /quad/reference (one tick ahead), /quad/accel_cmd,
 /quad/mrac/delta_hat, /quad/mrac/telemetry, /quad/attitude_cmd. A callback only counts (messages
-arrive in order, so the count is the tick) and republishes fixed bytes:
+arrive in order, so the count is the tick) and republishes fixed bytes with the tick's stamp (a
+recorder indexes by time; a ring stamped 0 throughout made the recorder three times slower):
 simulator: motor_cmd -> clock, odom, accel_true; trajectory_generator: clock -> reference;
 position_controller: odom -> accel_cmd, delta_hat, telemetry; flatness_converter: accel_cmd ->
 attitude_cmd; attitude_controller: attitude_cmd (position ticks) or odom (others) -> motor_cmd,
@@ -40,16 +41,16 @@ from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_T
                                  DELTA_HAT, GRAPH_TOPICS, MOTOR_CMD, MRAC_TELEMETRY, NODE_NAMES, ODOM, REFERENCE,
                                  SIMULATOR, TRAJECTORY_GENERATOR)
 
-_BYTES = {  # one message of each layout, sent as is
-    CLOCK.name: codecs.ClockEncoder().data(), ODOM.name: codecs.OdometryEncoder().data(),
-    REFERENCE.name: codecs.ReferenceEncoder().data(),
-    ACCEL_CMD.name: codecs.Vector3Encoder(ACCEL_CMD.name, accel=True).data(),
-    ACCEL_TRUE.name: codecs.Vector3Encoder(ACCEL_TRUE.name, accel=True).data(),
-    DELTA_HAT.name: codecs.Vector3Encoder(DELTA_HAT.name, accel=False).data(),
-    MRAC_TELEMETRY.name: codecs.position_telemetry_encoder(0).data(),
-    ATTITUDE_CMD.name: codecs.attitude_cmd_encoder().data(),
-    MOTOR_CMD.name: codecs.motor_cmd_encoder().data(),
-    ATTITUDE_TELEMETRY.name: codecs.attitude_telemetry_encoder().data(),
+_MESSAGES = {  # one message of each layout (zeros), restamped for every send
+    CLOCK.name: codecs.ClockEncoder(), ODOM.name: codecs.OdometryEncoder(),
+    REFERENCE.name: codecs.ReferenceEncoder(),
+    ACCEL_CMD.name: codecs.Vector3Encoder(ACCEL_CMD.name, accel=True),
+    ACCEL_TRUE.name: codecs.Vector3Encoder(ACCEL_TRUE.name, accel=True),
+    DELTA_HAT.name: codecs.Vector3Encoder(DELTA_HAT.name, accel=False),
+    MRAC_TELEMETRY.name: codecs.position_telemetry_encoder(0),
+    ATTITUDE_CMD.name: codecs.attitude_cmd_encoder(),
+    MOTOR_CMD.name: codecs.motor_cmd_encoder(),
+    ATTITUDE_TELEMETRY.name: codecs.attitude_telemetry_encoder(),
 }
 
 
@@ -75,8 +76,10 @@ class RingNode(GraphNode):
             self._seen, self._stalled = -1, time.monotonic()
             self.create_timer(1.0, self._watchdog)
 
-    def _send(self, topic) -> None:
-        self._out[topic.name].publish(_BYTES[topic.name])
+    def _send(self, topic, k: int) -> None:
+        message = _MESSAGES[topic.name]
+        message.set_stamp(self.schedule.stamp(k))
+        self._out[topic.name].publish(message.data())
 
     def make_handshake(self) -> Handshake:
         if self.get_name() == SIMULATOR:
@@ -88,9 +91,9 @@ class RingNode(GraphNode):
 
     # -- the ring
     def _tick(self) -> None:
-        self._send(CLOCK)
+        self._send(CLOCK, self._k)
         self.sim_clock.set(self.schedule.stamp(self._k))
-        self._send(ODOM)
+        self._send(ODOM, self._k)
 
     def _on_motor_cmd(self, data: bytes) -> None:
         self._k += 1
@@ -98,34 +101,36 @@ class RingNode(GraphNode):
             self._end()
             return
         self._tick()
-        self._send(ACCEL_TRUE)
+        self._send(ACCEL_TRUE, self._k - 1)
 
     def on_clock(self, stamp: int) -> None:  # trajectory generator: one position tick ahead
         if self.get_name() != TRAJECTORY_GENERATOR:
             return
         while self._next_ref <= self._k + 1:
-            self._send(REFERENCE)
+            self._send(REFERENCE, self._next_ref)
             self._next_ref += self.schedule.decimation
         self._k += 1
 
     def _on_odom(self, data: bytes) -> None:
-        position_tick = self.schedule.is_position_tick(self._k)
+        k = self._k
+        position_tick = self.schedule.is_position_tick(k)
         self._k += 1
         if self.get_name() == "position_controller" and position_tick:
             for topic in (ACCEL_CMD, DELTA_HAT, MRAC_TELEMETRY):
-                self._send(topic)
+                self._send(topic, k)
         elif self.get_name() == "attitude_controller" and not position_tick:
-            self._motor()
+            self._motor(k)
 
     def _on_accel_cmd(self, data: bytes) -> None:
-        self._send(ATTITUDE_CMD)
+        self._send(ATTITUDE_CMD, self._k)
+        self._k += self.schedule.decimation
 
     def _on_attitude_cmd(self, data: bytes) -> None:
-        self._motor()
+        self._motor(self._k - 1)  # the attitude controller counted this tick's odometry already
 
-    def _motor(self) -> None:
-        self._send(MOTOR_CMD)
-        self._send(ATTITUDE_TELEMETRY)
+    def _motor(self, k: int) -> None:
+        self._send(MOTOR_CMD, k)
+        self._send(ATTITUDE_TELEMETRY, k)
 
     # -- start and end
     def _try_start(self) -> None:
