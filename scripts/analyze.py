@@ -16,8 +16,9 @@ the params file scripts/launch.py wrote beside the bag (OUT/params.yaml) if ther
 overrides either. --config given explicitly wins over the launcher's file.
 
 A bag cut short is analysed as far as it is intact and marked truncated. A problem (missing path,
-not an MCAP file, a topic the series needs is missing, an invalid config) is one line on stderr
-and exit status 1 (2 for an invalid --config/--set). Progress goes to stderr.
+not an MCAP file, a topic the series needs is missing, a config that does not match the bag) is one
+line on stderr and exit status 1 (2 for an invalid --config/--set). Progress goes to stderr. Half
+of each run's figures are drawn in a forked process (--jobs 1: none).
 """
 from __future__ import annotations
 
@@ -40,6 +41,7 @@ DEFAULT_CONFIG = ROOT / "config" / "paper.yaml"
 from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
 from quad_mrac import figures  # noqa: E402
 from quad_mrac.bag_series import launcher_params, read_recorded_run, recorded_metrics  # noqa: E402
+from quad_mrac.metrics import TimeSeries  # noqa: E402
 from quad_mrac.run_config import RunConfig, load_run_config  # noqa: E402
 from quad_sim.bag_reader import BagError  # noqa: E402
 
@@ -94,8 +96,8 @@ def bag_config(bag: Path, config: str | None, overrides: Sequence[str], out: Pat
         raise AnalysisError(str(exc), EXIT_CONFIG) from None
 
 
-def analyse_bag(bag: Path, label: str, args: argparse.Namespace, out: Path) -> tuple[dict[str, Any], Any]:
-    """metrics.json and figures of one bag; returns (metrics, series)."""
+def analyse_bag(bag: Path, label: str, args: argparse.Namespace, out: Path) -> tuple[dict[str, Any], TimeSeries]:
+    """DIR/<run>/metrics.json of one bag; returns (metrics, series)."""
     run_dir = out / label
     cfg, origin = bag_config(bag, args.config, args.set, run_dir)
     start = time.perf_counter()
@@ -124,7 +126,7 @@ class Drawing:
         self.forks: list[tuple[str, Any]] = []  # (run, process)
         self.context = multiprocessing.get_context("fork")
 
-    def run(self, series: Any, out: Path, label: str) -> None:
+    def run(self, series: TimeSeries, out: Path, label: str) -> None:
         start = time.perf_counter()
         names = list(figures.RUN_FIGURES)
         if self.jobs > 1 and len(series.t):
@@ -155,6 +157,28 @@ def _cell(value: Any, fmt: str) -> str:
     return format(value, fmt)
 
 
+def run_notes(m: dict[str, Any]) -> list[str]:
+    """What the report says about one run besides its row: truncation, parameters, loss, status,
+    mass schedule."""
+    notes = []
+    if m["truncated"]:
+        notes.append(f"**truncated bag**: {m['bag_problem']}; analysed up to t = {m['duration_s']:.3f} s")
+    with_set = f" with {', '.join(m['overrides'])}" if m["overrides"] else ""
+    notes.append({ORIGIN_DEFAULT: f"the bag records no parameters and none were given: **assumed** `{m['config']}`",
+                  ORIGIN_GIVEN: f"parameters from `{m['config']}` (--config)",
+                  ORIGIN_LAUNCHER: "parameters from the launcher's params.yaml beside the bag"}[m["config_origin"]]
+                 + with_set)
+    if m["lost"]:
+        notes.append(f"published but not in the bag: {m['lost']}")
+    if m["status"] != "done":
+        notes.append(f"{m['status']}: {m['reason']}")
+    for c in m["mass_changes"]:
+        span = f"t = {c['t0']:g} s" if c["t1"] == c["t0"] else f"t = {c['t0']:g}-{c['t1']:g} s"
+        notes.append(f"true mass {c['mass_before']:.4g} -> {c['mass_after']:.4g} kg at {span} (marked on every "
+                     "time axis)")
+    return notes
+
+
 def report(out: Path, results: dict[str, dict[str, Any]], overlays: dict[str, Path], with_figures: bool) -> Path:
     """DIR/report.md: metrics table, notes (truncated bags, assumed configs, loss), figures."""
     lines = [f"# Comparison of {len(results)} recorded run{'s' if len(results) != 1 else ''}", "",
@@ -163,31 +187,16 @@ def report(out: Path, results: dict[str, dict[str, Any]], overlays: dict[str, Pa
              "are n/a.", "", "## Metrics", "",
              "| run | " + " | ".join(title for _, title, _ in COLUMNS) + " | bag |",
              "|---|" + "---|" * (len(COLUMNS) + 1)]
-    notes = []
+    notes: dict[str, list[str]] = {}  # note -> the runs it is about
     for label, m in results.items():
         bag_state = "**truncated**" if m["truncated"] else "complete"
         lines.append(f"| {label} | " + " | ".join(_cell(m.get(key), fmt) for key, _, fmt in COLUMNS)
                      + f" | {bag_state} |")
-        if m["truncated"]:
-            notes.append(f"- **{label} is truncated**: {m['bag_problem']}; analysed up to t = {m['duration_s']:.3f} s.")
-        if m["config_origin"] == ORIGIN_DEFAULT:
-            notes.append(f"- {label}: the bag records no parameters and none were given: **assumed** "
-                         f"`{m['config']}`{' with ' + ', '.join(m['overrides']) if m['overrides'] else ''}.")
-        elif m["config_origin"] == ORIGIN_GIVEN:
-            notes.append(f"- {label}: parameters from `{m['config']}` (given with --config)"
-                         f"{' with ' + ', '.join(m['overrides']) if m['overrides'] else ''}.")
-        else:
-            notes.append(f"- {label}: parameters from the launcher's `{m['config']}`"
-                         f"{' with ' + ', '.join(m['overrides']) if m['overrides'] else ''}.")
-        if m["lost"]:
-            notes.append(f"- {label}: published but not in the bag: {m['lost']}.")
-        if m["status"] != "done":
-            notes.append(f"- {label}: {m['status']}: {m['reason']}.")
-        for c in m["mass_changes"]:
-            span = f"t = {c['t0']:g} s" if c["t1"] == c["t0"] else f"t = {c['t0']:g}-{c['t1']:g} s"
-            notes.append(f"- {label}: true mass {c['mass_before']:.4g} -> {c['mass_after']:.4g} kg at {span} "
-                         "(marked on every time axis).")
-    lines += ["", "## Notes", "", *notes]
+        for note in run_notes(m):
+            notes.setdefault(note, []).append(label)
+    lines += ["", "## Notes", ""]
+    lines += [f"- {note} ({'every run' if len(runs) == len(results) > 1 else ', '.join(runs)})"
+              for note, runs in notes.items()]
     if overlays:
         lines += ["", "## Every run on shared axes"]
         for name, path in overlays.items():

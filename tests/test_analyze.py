@@ -170,7 +170,8 @@ def test_truncated_bag_is_analysed_as_far_as_it_goes(compared, tmp_path):
     for f in fields(TimeSeries):  # what it holds is the run's beginning, exactly
         assert np.array_equal(getattr(cut, f.name), getattr(full, f.name)[:m["ticks"]]), f.name
     report = (tmp_path / "report" / "report.md").read_text()
-    assert "| **truncated** |" in report and "**cut is truncated**" in report
+    assert "| **truncated** |" in report
+    assert re.search(r"^- \*\*truncated bag\*\*: .* analysed up to t = [\d.]+ s \(cut\)$", report, re.M)
     assert (tmp_path / "report" / "cut" / "z.png").is_file()
 
 

@@ -80,11 +80,13 @@ def _mark_mass(ax: Axes, changes: Sequence[MassChange]) -> None:
             ax.axvline(c.t0, color=MASS_COLOR, linestyle=":", linewidth=1.2, label=label)
 
 
-def _time_figure(title: str, rows: Sequence[str], changes: Sequence[MassChange]) -> tuple[Figure, list[Axes]]:
-    """A figure of ``len(rows)`` time axes sharing t (y labels ``rows``), the mass schedule marked."""
-    height = 0.9 + ROW_HEIGHT * len(rows)
+def _time_figure(title: str, rows: Sequence[str], changes: Sequence[MassChange], row_height: float = ROW_HEIGHT,
+                 right: float = 0.98) -> tuple[Figure, list[Axes]]:
+    """A figure of ``len(rows)`` time axes sharing t (y labels ``rows``), the mass schedule marked;
+    ``right``: where the axes end (room for a legend beside them)."""
+    height = 0.9 + row_height * len(rows)
     fig = Figure(figsize=(WIDTH, height), dpi=DPI)
-    fig.subplots_adjust(left=0.1, right=0.98, top=1 - 0.45 / height, bottom=0.5 / height, hspace=0.12)
+    fig.subplots_adjust(left=0.1, right=right, top=1 - 0.45 / height, bottom=0.5 / height, hspace=0.12)
     axes = list(fig.subplots(len(rows), 1, sharex=True, squeeze=False)[:, 0])
     for ax, label in zip(axes, rows):
         _mark_mass(ax, changes)
@@ -95,11 +97,13 @@ def _time_figure(title: str, rows: Sequence[str], changes: Sequence[MassChange])
     return fig, axes
 
 
-def _save(fig: Figure, path: Path) -> Path:
-    """One legend (the first axes': every axes of a figure draws the same kinds of line), then PNG."""
+def _save(fig: Figure, path: Path, beside: bool = False) -> Path:
+    """One legend (the first axes': every axes of a figure draws the same kinds of line), inside
+    or ``beside`` the axes, then PNG."""
     first = fig.axes[0]
     if first.get_legend_handles_labels()[0]:
-        first.legend(loc="upper right", fontsize="small", framealpha=0.8)
+        where = dict(loc="upper left", bbox_to_anchor=(1.01, 1.0)) if beside else dict(loc="upper right")
+        first.legend(fontsize="small", framealpha=0.8, **where)
     fig.savefig(path, pil_kwargs={"compress_level": 1})  # zlib level 6 (the default) costs 60 ms a figure
     return path
 
@@ -125,7 +129,7 @@ def _xy_plane(series: TimeSeries, title: str) -> Figure:
     _path(ax, series.reference[:, 0], series.reference[:, 1], "k--", linewidth=1.0, label="reference")
     _path(ax, series.state[:, S.X], series.state[:, S.Y], color="tab:blue", linewidth=1.0, label="flown")
     ax.plot(series.state[0, S.X], series.state[0, S.Y], "o", color="tab:blue", label="start")
-    ax.set(xlabel="X [m]", ylabel="Y [m]", aspect="equal", title=title)
+    ax.set(xlabel="X [m]", ylabel="Y [m]", aspect="equal", adjustable="datalim", title=title)
     ax.grid(True, alpha=0.3)
     return fig
 
@@ -198,7 +202,7 @@ def run_figures(series: TimeSeries, out: Path, label: str,
 # ---------------------------------------------------------------- several runs on shared axes
 def _overlay_time(runs: Mapping[str, TimeSeries], axis: int, changes: Sequence[MassChange]) -> Figure:
     name = "XYZ"[axis]
-    fig, (ax,) = _time_figure(f"{name} of every run", [f"{name} [m]"], changes)
+    fig, (ax,) = _time_figure(f"{name} of every run", [f"{name} [m]"], changes, row_height=3.2, right=0.83)
     first = next(iter(runs.values()))
     _line(ax, first.t, first.reference[:, axis], "k--", linewidth=1.0, label="reference r")
     for label, series in runs.items():
@@ -207,14 +211,14 @@ def _overlay_time(runs: Mapping[str, TimeSeries], axis: int, changes: Sequence[M
 
 
 def _overlay_plane(runs: Mapping[str, TimeSeries]) -> Figure:
-    fig = Figure(figsize=(7.0, 7.0), dpi=DPI)
-    fig.subplots_adjust(left=0.12, right=0.97, top=0.94, bottom=0.08)
+    fig = Figure(figsize=(9.0, 6.5), dpi=DPI)
+    fig.subplots_adjust(left=0.08, right=0.8, top=0.93, bottom=0.09)
     ax = fig.subplots()
     first = next(iter(runs.values()))
     _path(ax, first.reference[:, 0], first.reference[:, 1], "k--", linewidth=1.0, label="reference")
     for label, series in runs.items():
         _path(ax, series.state[:, S.X], series.state[:, S.Y], linewidth=1.0, label=label)
-    ax.set(xlabel="X [m]", ylabel="Y [m]", aspect="equal", title="XY plane of every run")
+    ax.set(xlabel="X [m]", ylabel="Y [m]", aspect="equal", adjustable="datalim", title="XY plane of every run")
     ax.grid(True, alpha=0.3)
     return fig
 
@@ -234,4 +238,4 @@ def overlay_figures(runs: Mapping[str, TimeSeries], out: Path) -> dict[str, Path
     changes = sorted({c for s in runs.values() for c in mass_changes(s)})
     figures = {f"overlay_{'xyz'[axis]}": _overlay_time(runs, axis, changes) for axis in (2, 0, 1)}
     figures["overlay_xy"] = _overlay_plane(runs)
-    return {name: _save(fig, out / f"{name}.png") for name, fig in figures.items()}
+    return {name: _save(fig, out / f"{name}.png", beside=True) for name, fig in figures.items()}
