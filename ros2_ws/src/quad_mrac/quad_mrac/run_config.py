@@ -5,6 +5,7 @@ builds its objects from it, so both read the file the same way (quad_msgs_py.par
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterable
@@ -74,8 +75,8 @@ def load_run_config(path: str | Path, overrides: Iterable[str] = (),
     nodes = {name: from_flat(cls, node_params(tree, name, cls, NODE_NAMES, overrides), name)
              for name, cls in CONTROL_NODES.items()}
     if duration is not None:
-        if not duration > 0.0:
-            raise ConfigError(f"--duration must be > 0, got {duration}")
+        if not 0.0 < duration < math.inf:
+            raise ConfigError(f"--duration must be a finite number > 0, got {duration}")
         nodes["simulator"] = replace(nodes["simulator"], duration=float(duration))
     cfg = RunConfig(**nodes, source=str(path))
     cfg.check_consistency()

@@ -22,6 +22,7 @@ import yaml
 
 T = TypeVar("T")
 WILDCARD = "/**"
+_INT64 = 2**63
 
 
 class _Loader(yaml.SafeLoader):
@@ -100,12 +101,14 @@ def _coerce_scalar(value: Any, typ: type) -> Any:
             return value
         raise TypeError
     if typ is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise TypeError
+        if isinstance(value, bool) or not isinstance(value, int) or not -_INT64 <= value < _INT64:
+            raise TypeError  # a ROS parameter integer is 64-bit (rcl refuses a longer one)
         return value
     if typ is float:
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise TypeError
+        if isinstance(value, int) and not -_INT64 <= value < _INT64:
+            raise TypeError  # an integer that float() cannot take, or rcl would not parse
         value = float(value)
         if not math.isfinite(value):
             raise TypeError
