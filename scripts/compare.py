@@ -11,7 +11,8 @@ pid, pid_nn: ``--set`` overrides of --config) runs through scripts/launch.py (co
 reads the bags into OUT/report/ (report.md, <experiment>/metrics.json and figures). Every
 configuration is validated before anything starts. Exit status: 0 when every run reached `done`
 and the report is written; 1 when a run did not (the report still covers every bag there is);
-2 for an invalid configuration or an existing OUT/<experiment>/bag; 130 after Ctrl-C.
+2 for an invalid configuration or an existing OUT/<experiment>/bag; 128 + N after signal N (Ctrl-C,
+SIGTERM: the running launchers get SIGINT, stop their graphs and close their bags; no report).
 """
 from __future__ import annotations
 
@@ -31,7 +32,7 @@ from launcher.graph import prepare  # noqa: E402
 from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
 from quad_mrac.experiments import EXPERIMENTS  # noqa: E402
 
-EXIT_OK, EXIT_FAILED, EXIT_CONFIG, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_OK, EXIT_FAILED, EXIT_CONFIG = 0, 1, 2
 LAUNCH = ROOT / "scripts" / "launch.py"
 
 
@@ -80,10 +81,16 @@ class Runs:
         self.jobs, self.live = jobs, live  # live: the launcher's progress straight to our stderr
         self.running: dict[str, tuple[subprocess.Popen, float, list]] = {}  # name: process, start, its files
         self.codes: dict[str, int] = {}
+        self.stopped = 0  # the signal that asked us to stop
+
+    def on_signal(self, number: int, frame: object) -> None:
+        self.stopped = self.stopped or number
 
     def start(self, name: str, cmd: list[str], out: Path) -> None:
-        while len(self.running) >= self.jobs:
+        while len(self.running) >= self.jobs and not self.stopped:
             self.poll()
+        if self.stopped:
+            return
         out.mkdir(parents=True, exist_ok=True)
         files = [(out / "launch.json").open("w")] + ([] if self.live else [(out / "launch.log").open("w")])
         print(f"[compare] {name}: {' '.join(cmd[1:])}", file=sys.stderr, flush=True)
@@ -104,15 +111,16 @@ class Runs:
                       file=sys.stderr, flush=True)
 
     def wait(self) -> None:
-        while self.running:
+        while self.running and not self.stopped:
             self.poll()
 
     def interrupt(self) -> None:
+        """SIGINT to every running launcher (each stops its graph and closes its bag), then wait."""
         for proc, _, _ in self.running.values():
             if proc.poll() is None:
                 proc.send_signal(signal.SIGINT)
-        for proc, _, _ in self.running.values():
-            proc.wait()
+        while self.running:
+            self.poll()
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -128,14 +136,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"compare.py: {exc}", file=sys.stderr)
         return EXIT_CONFIG
     runs = Runs(args.jobs, live=args.jobs == 1)
-    try:
-        for name, overrides in experiments.items():
-            runs.start(name, launch_command(args, overrides, out / name), out / name)
-        runs.wait()
-    except KeyboardInterrupt:
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, runs.on_signal)
+    for name, overrides in experiments.items():
+        runs.start(name, launch_command(args, overrides, out / name), out / name)
+    runs.wait()
+    if runs.stopped:
         runs.interrupt()
-        print("[compare] interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        print(f"[compare] stopped by {signal.Signals(runs.stopped).name}: no report", file=sys.stderr)
+        return 128 + runs.stopped
     bags = [out / name / "bag" for name in experiments if (out / name / "bag").exists()]
     missing = [name for name in experiments if not (out / name / "bag").exists()]
     if missing:
