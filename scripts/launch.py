@@ -148,8 +148,12 @@ class Launch:
                 if ended_at is not None and (all(c.returncode is not None for c in self.children)
                                              or time.monotonic() - ended_at > STOP_GRACE):
                     return None
-        finally:
-            stop_all(self.children, STOP_GRACE)
+        finally:  # the simulator first: its final status (with the published counts) lets the
+            # recorder close its bag with every message; signalled at once, the recorder could close
+            # on a quiet moment before the last messages arrived (seen in runs four at a time)
+            first = self.stop_signal or signal.SIGINT
+            stop_all([main], STOP_GRACE, first)
+            stop_all(self.children, STOP_GRACE, first)
 
     def _recover_bag(self) -> str:
         """A bag the recorder did not close (it was killed): rewrite it complete from every intact

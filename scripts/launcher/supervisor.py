@@ -105,9 +105,10 @@ class Progress:
             self.stream.write("\n")
 
 
-def stop_all(children: list[Child], grace: float) -> None:
-    """SIGINT to every running child, SIGTERM after ``grace`` s, SIGKILL after 2 s more; then reap."""
-    for sig, wait in ((signal.SIGINT, grace), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+def stop_all(children: list[Child], grace: float, first: int = signal.SIGINT) -> None:
+    """``first`` (SIGINT, or the signal the launcher got) to every running child, SIGTERM after
+    ``grace`` s, SIGKILL after 2 s more; then reap."""
+    for sig, wait in ((first, grace), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
         running = [c for c in children if c.returncode is None]
         if not running:
             break

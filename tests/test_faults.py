@@ -1,0 +1,98 @@
+"""Faults, divergence, repeatability and isolation of whole-graph runs (issue 5; scripts/faults.py).
+
+The short fault campaign: each of the six nodes SIGKILLed at a random (seeded) tick, and SIGINT
+and SIGTERM to the launcher, one process per node, four runs at a time. For each: the launcher's
+exit status and how fast it exits, no process left, the bag readable by rosbags and mcap_ros2 with
+odometry stamped every tick from 0 on, and the final status naming what happened. Then a run that
+diverges, two runs of one config in each layout (identical bags, equal to the offline runner), and
+four runs at once (each identical to the run alone). Short runs: about a second of sim time.
+"""
+import sys
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scripts"))
+
+from faults import NODES, Run, bag_differences, bag_messages, independent_read, run_fault, wait_gone  # noqa: E402
+
+KILL_TICKS = (400, 900)  # a recorder chunk is ~300 ticks: a killed recorder keeps at least one
+EXPECTED = {f"kill:{n}": (1, f"node '{n}' died (killed by SIGKILL)") for n in NODES}
+EXPECTED.update({"sigint": (130, "interrupted by signal SIGINT"), "sigterm": (143, "interrupted by signal SIGTERM")})
+
+
+@pytest.fixture(scope="module")
+def campaign(tmp_path_factory):
+    base = tmp_path_factory.mktemp("faults")
+    with ThreadPoolExecutor(4) as pool:
+        futures = {case: pool.submit(run_fault, case, base / case.replace(":", "-"), 5, 60.0, "processes",
+                                     KILL_TICKS) for case in EXPECTED}
+        return {case: f.result() for case, f in futures.items()}
+
+
+@pytest.mark.parametrize("case", list(EXPECTED))
+def test_a_fault_ends_the_run_cleanly_and_leaves_a_readable_bag(campaign, case):
+    r = campaign[case]
+    code, words = EXPECTED[case]
+    assert r.exit_code == code and r.status == "aborted" and words in r.reason, (r.exit_code, r.reason)
+    assert r.exit_s < 20.0  # stopping everything, closing the bag, metrics.json
+    assert r.left == []
+    assert r.reader_errors == {}
+    ticks = set(r.odom_ticks.values())
+    assert len(ticks) == 1  # both readers see the same odometry
+    (n,) = ticks
+    if case == "kill:recorder":  # its open chunk dies with it: every complete chunk is kept
+        assert n is not None and 0 < n <= r.fault_tick and "recovered" in r.bag_note
+    else:
+        assert n is not None and n >= r.fault_tick  # every tick up to the fault, from 0, no gap
+
+
+def test_a_diverging_run_ends_diverged_naming_the_tick_and_still_writes_its_bag(tmp_path):
+    run = Run(tmp_path / "div", "--composed", "--duration", "3", "--set", "position_controller.reference_model.omega_n=1000")
+    assert run.wait() == 1
+    m = run.metrics()
+    assert m["status"] == "diverged" and m["reason"].startswith(f"tick {m['ticks'] - 1} (state at t = ")
+    assert "tilt" in m["reason"] or "altitude" in m["reason"] or "finite" in m["reason"]
+    assert 0 < m["ticks"] < 3000
+    found = independent_read(tmp_path / "div" / "bag")
+    assert len(found["rosbags"]["odom_stamps"]) == len(found["mcap_ros2"]["odom_stamps"]) == m["ticks"]
+    assert wait_gone(run) == []
+
+
+@pytest.fixture(scope="module")
+def alone(tmp_path_factory):
+    """Two runs of one config in each layout, one at a time, each checked against the offline runner."""
+    base = tmp_path_factory.mktemp("alone")
+    runs = {}
+    for layout in ("composed", "processes"):
+        for i in range(2):
+            run = Run(base / f"{layout}{i}", "--duration", "1.0", "--check-offline",
+                      *(["--composed"] if layout == "composed" else []))
+            assert run.wait() == 0, run.stderr[-3000:]
+            runs[layout, i] = run
+    return runs
+
+
+def test_two_runs_give_identical_bags_in_both_layouts_and_the_offline_runners_numbers(alone):
+    bags = {key: bag_messages(run.out / "bag") for key, run in alone.items()}
+    first = bags["composed", 0]
+    assert len(first["/quad/odom"]) == 1000 and len(first) == 11  # every topic but /diagnostics
+    for key, messages in bags.items():
+        assert bag_differences(messages, first) == [], key
+    for run in alone.values():
+        m = run.metrics()
+        assert m["status"] == "done" and set(m["offline_difference"].values()) == {0.0}
+        assert "identical in every signal" in run.stderr
+
+
+def test_four_runs_at_once_each_give_the_result_of_the_run_alone(alone, tmp_path):
+    runs = [Run(tmp_path / f"parallel{i}", "--duration", "1.0", "--composed") for i in range(4)]
+    assert [r.wait() for r in runs] == [0] * 4
+    assert len({r.domain for r in runs}) == 4  # a ROS domain each
+    reference = bag_messages(alone["composed", 0].out / "bag")
+    for run in runs:
+        assert bag_differences(bag_messages(run.out / "bag"), reference) == []
+        counts = {t: n for t, n in run.metrics()["published"].items() if t != "/diagnostics"}  # wall-clock progress
+        assert counts == {t: n for t, n in alone["composed", 0].metrics()["published"].items() if t != "/diagnostics"}
