@@ -61,11 +61,14 @@ def ring(layout: str, ticks: int, position_rate: float, recorder: bool, work: Pa
                 children.append(Child(name, base + ["--node", name] + ros, env, work / f"ring_{name}.log", keep))
         try:
             children[-1].proc.wait(timeout=max(60.0, ticks / 100.0))
+        except subprocess.TimeoutExpired:
+            pass
         finally:
             stop_all(children, 5.0)
     result = next((json.loads(line) for line in lines if line.startswith('{"ticks"')), None)
     if result is None:
-        raise RuntimeError(f"the bare ring ({layout}) reported nothing; logs in {work}")
+        print(f"bare ring ({layout}) failed: {[line for line in lines if 'error' in line.lower()][-3:]}", flush=True)
+        return float("nan")
     return result["rate"]
 
 
