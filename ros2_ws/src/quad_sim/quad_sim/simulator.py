@@ -155,6 +155,9 @@ class Simulator:
                            for k in range(self.n_ticks + 1)]).reshape(-1, 2)
         self.mass_by_tick = vehicle.mass * scales[:, 0]
         self.inertia_by_tick = np.outer(scales[:, 1], np.array(vehicle.inertia, dtype=float))
+        # changed_at[k]: tick k's mass or inertia differs from tick k - 1's (never at tick 0)
+        self._changed_at = np.zeros(self.n_ticks + 1, dtype=bool)
+        self._changed_at[1:] = np.any(scales[1:] != scales[:-1], axis=1)
         self.scratch = np.zeros((SCRATCH_ROWS, S.SIZE))
 
         self.k = 0
@@ -190,11 +193,10 @@ class Simulator:
         """Bookkeeping after ticks up to k - 1 were integrated by the tick kernel (here or in the
         offline lockstep): time, the mass and inertia of tick k - 1, status and reason."""
         last = k - 1
-        self.params_changed = last > 0 and (self.mass_by_tick[last] != self.mass_by_tick[last - 1]
-                                            or bool(np.any(self.inertia_by_tick[last]
-                                                           != self.inertia_by_tick[last - 1])))
-        self.mass = float(self.mass_by_tick[last])
-        self.inertia[:] = self.inertia_by_tick[last]
+        self.params_changed = bool(self._changed_at[last])
+        if self.params_changed or last == 0:
+            self.mass = float(self.mass_by_tick[last])
+            self.inertia[:] = self.inertia_by_tick[last]
         self.k = k
         self.t = k * self.tick_dt
         if cause != FINE:
