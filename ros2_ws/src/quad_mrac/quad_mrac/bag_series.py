@@ -89,12 +89,10 @@ def series_from_bag(bag: Path | BagReader, run: RunConfig,
     rows = {t.name: stack(reader, t.name, messages[t.name]) for t in SERIES_TOPICS}
     tick_ns = codecs.NS_PER_S / run.simulator.attitude_rate
     ticks = {name: _ticks(r, tick_ns) for name, r in rows.items()}
-    odom = ticks[ODOM.name]
-    if odom.size > 1 and not np.array_equal(np.diff(odom), np.ones(odom.size - 1, dtype=np.int64)):
-        step_ms = float(np.median(np.diff(codecs.stamp_rows(rows[ODOM.name])))) / 1e6
-        raise BagError(f"{reader.path}: /quad/odom is not stamped every 1/attitude_rate = "
-                       f"{1e3 / run.simulator.attitude_rate:g} ms (median step {step_ms:g} ms): "
-                       "the bag was not recorded with this config's attitude_rate")
+    step = float(np.median(np.diff(codecs.stamp_rows(rows[ODOM.name])))) if len(rows[ODOM.name]) > 1 else tick_ns
+    if abs(step - tick_ns) > 0.01 * tick_ns:  # a lost message leaves the median alone (it shows in the counts)
+        raise BagError(f"{reader.path}: /quad/odom is not stamped every 1/attitude_rate = {tick_ns / 1e6:g} ms "
+                       f"(median step {step / 1e6:g} ms): the bag was not recorded with this config's attitude_rate")
     n = complete_ticks(ticks, run.decimation)
     telemetry = rows[MRAC_TELEMETRY.name]
     theta_size = len(codecs.decode_joint_state(bytes(telemetry[0]))[0]) - 14 if len(telemetry) else 0
