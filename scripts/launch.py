@@ -3,10 +3,12 @@
 
     .venv/bin/python scripts/launch.py [--config FILE] [--set NODE.PARAM=VALUE ...] [--duration S]
                                        [--out DIR] [--bag DIR | --no-bag] [--composed] [--check-offline]
+                                       [--discovery localhost|subnet] [--static-peers HOSTS] [--domain-id N]
 
 One process per node (default: ``python -m <pkg>.nodes.<name>_node --ros-args ...``), or all
 nodes in one process on one executor (``--composed``). Every parameter is validated before
-anything starts. The run gets its own ROS_DOMAIN_ID and localhost-only discovery. A progress line
+anything starts. The run gets its own ROS_DOMAIN_ID and localhost-only discovery (--domain-id,
+--discovery subnet and --static-peers open it to other machines: docs/reliability.md). A progress line
 (sim time, ticks, real-time factor) goes to stderr; Ctrl-C / SIGTERM stop everything cleanly (the
 recorder closes its bag). If a node dies the others are stopped and the launcher names it; a bag
 the recorder could not close (it was killed) is recovered from its complete chunks.
@@ -30,8 +32,9 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "scripts"))
 
-from launcher.domain import DomainLease  # noqa: E402
-from launcher.graph import NODE_MODULES, child_environment, composed_command, node_command, prepare  # noqa: E402
+from launcher.domain import DOMAIN_RANGE, DomainBusy, DomainLease  # noqa: E402
+from launcher.graph import (DISCOVERY_RANGES, NODE_MODULES, child_environment, composed_command,  # noqa: E402
+                            node_command, prepare)
 from launcher.metrics import run_metrics_from_status  # noqa: E402
 from launcher.supervisor import Child, Progress, stop_all  # noqa: E402
 from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
@@ -54,10 +57,20 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     bag.add_argument("--bag", help="record an MCAP bag into this directory (default: OUT/bag)")
     bag.add_argument("--no-bag", action="store_true", help="no recorder")
     ap.add_argument("--composed", action="store_true", help="all nodes in one process on one executor")
+    ap.add_argument("--discovery", choices=DISCOVERY_RANGES, default="localhost",
+                    help="ROS discovery range of the run's nodes: localhost (default: nothing leaves this "
+                         "machine) or subnet (other machines may join; see docs/reliability.md)")
+    ap.add_argument("--static-peers", default="", metavar="HOST[;HOST...]",
+                    help="ROS_STATIC_PEERS of the run's nodes: hosts discovered even with --discovery localhost")
+    ap.add_argument("--domain-id", type=int, metavar="N",
+                    help=f"ROS_DOMAIN_ID of the run (0-232; another machine joins with the same id); "
+                         f"default: a free one of {DOMAIN_RANGE.start}-{DOMAIN_RANGE.stop - 1}, its own for every run")
     ap.add_argument("--check-offline", action="store_true",
                     help="also run the offline runner (scripts/simulate.py's lockstep) on the same config and "
                          "compare every recorded signal; a difference fails the run (needs the bag)")
     args = ap.parse_args(argv)
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        ap.error(f"--domain-id {args.domain_id}: allowed 0-232 (FastDDS ports overflow above)")
     if args.check_offline and args.no_bag:
         ap.error("--check-offline compares the bag: it cannot go with --no-bag")
     return args
@@ -107,8 +120,10 @@ class Launch:
         params_file = setup.write(out / "params.yaml").resolve()
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, self._on_signal)
-        with DomainLease() as lease:
-            env = child_environment(lease.id, (out / "logs" / "ros").resolve())
+        ids = DOMAIN_RANGE if args.domain_id is None else range(args.domain_id, args.domain_id + 1)
+        with DomainLease(ids=ids) as lease:
+            env = child_environment(lease.id, (out / "logs" / "ros").resolve(), discovery=args.discovery,
+                                    static_peers=args.static_peers)
             print(f"[launch] {'composed' if args.composed else 'one process per node'}, ROS_DOMAIN_ID={lease.id}, "
                   f"output {out}" + (f", bag {self.bag}" if self.bag else ", no bag"), file=sys.stderr)
             if args.composed:
@@ -171,12 +186,27 @@ class Launch:
         print(f"[launch] {note}", file=sys.stderr)
         return note
 
+    def _bag_missing(self, published: dict[str, int]) -> dict[str, int]:
+        """Per topic, how many of the messages the nodes published the bag lacks (none: {})."""
+        if self.bag is None or not self.bag.is_dir():
+            return {}
+        from quad_sim.bag_reader import BagError, BagReader
+        try:
+            counts = BagReader(self.bag).counts()
+        except BagError:
+            return {}
+        return {t: n - counts.get(t, 0) for t, n in published.items() if n > counts.get(t, 0)}
+
     def _report(self, setup, status_file: Path, died: str | None) -> int:
         status = json.loads(status_file.read_text()) if status_file.is_file() else None
         bag_note = self._recover_bag()
         metrics = run_metrics_from_status(setup.run, status, self.bag, died, self.stop_signal, self.args.check_offline)
         if bag_note:
             metrics["bag_note"] = bag_note
+        missing = self._bag_missing(metrics["published"])
+        if missing:
+            metrics["bag_missing"] = missing
+            print(f"[launch] WARNING: the bag lacks messages that were published: {missing}", file=sys.stderr)
         (self.out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
         print(json.dumps(metrics, indent=2))
         print(f"[launch] {metrics['status']}: {metrics['reason']} (metrics: {self.out / 'metrics.json'})",
@@ -197,7 +227,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     try:
         return Launch(args).run()
-    except (ConfigError, ParameterError) as exc:
+    except (ConfigError, ParameterError, DomainBusy) as exc:
         print(f"launch.py: {exc}", file=sys.stderr)
         return EXIT_CONFIG
 

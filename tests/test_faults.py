@@ -8,6 +8,7 @@ diverges, two runs of one config in each layout (identical bags, equal to the of
 four runs at once (each identical to the run alone). Short runs: about a second of sim time.
 """
 import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -84,15 +85,39 @@ def test_two_runs_give_identical_bags_in_both_layouts_and_the_offline_runners_nu
     for run in alone.values():
         m = run.metrics()
         assert m["status"] == "done" and set(m["offline_difference"].values()) == {0.0}
+        assert "bag_missing" not in m  # every message published is in the bag
         assert "identical in every signal" in run.stderr
 
 
 def test_four_runs_at_once_each_give_the_result_of_the_run_alone(alone, tmp_path):
-    runs = [Run(tmp_path / f"parallel{i}", "--duration", "1.0", "--composed") for i in range(4)]
+    fixed = ("--domain-id", "232")  # outside the leased range: no other run takes it
+    runs = [Run(tmp_path / f"parallel{i}", "--duration", "1.0", "--composed", *(fixed if i == 0 else ()))
+            for i in range(4)]
+    while runs[0].domain is None and runs[0].proc.poll() is None:
+        time.sleep(0.05)
+    taken = Run(tmp_path / "taken", "--duration", "1.0", "--composed", *fixed)
+    assert taken.wait() == 2 and taken.lines[-1] == (
+        "launch.py: ROS domain id 232 is in use by another run (/tmp/quad_mrac_domains)")
+    envs = []
+    while not envs and runs[1].proc.poll() is None:
+        envs = [p.environ() for p in runs[1].note_children()]
     assert [r.wait() for r in runs] == [0] * 4
-    assert len({r.domain for r in runs}) == 4  # a ROS domain each
+    assert runs[0].domain == 232 and len({r.domain for r in runs}) == 4  # a ROS domain each
+    assert envs[0]["ROS_DOMAIN_ID"] == str(runs[1].domain) and envs[0]["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
     reference = bag_messages(alone["composed", 0].out / "bag")
     for run in runs:
         assert bag_differences(bag_messages(run.out / "bag"), reference) == []
         counts = {t: n for t, n in run.metrics()["published"].items() if t != "/diagnostics"}  # wall-clock progress
         assert counts == {t: n for t, n in alone["composed", 0].metrics()["published"].items() if t != "/diagnostics"}
+
+
+def test_discovery_stays_on_this_machine_unless_asked(monkeypatch, tmp_path):
+    from launcher.graph import child_environment
+    monkeypatch.setenv("ROS_STATIC_PEERS", "192.0.2.7")  # the user's own settings do not leak into a run
+    monkeypatch.setenv("ROS_LOCALHOST_ONLY", "0")
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")
+    env = child_environment(150, tmp_path)
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST" and env["ROS_DOMAIN_ID"] == "150"
+    assert "ROS_STATIC_PEERS" not in env and "ROS_LOCALHOST_ONLY" not in env
+    env = child_environment(7, tmp_path, discovery="subnet", static_peers="192.0.2.7;192.0.2.8")
+    assert env["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "SUBNET" and env["ROS_STATIC_PEERS"] == "192.0.2.7;192.0.2.8"

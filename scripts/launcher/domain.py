@@ -17,6 +17,10 @@ DOMAIN_RANGE = range(101, 200)
 LOCK_DIR = Path(os.environ.get("QUAD_MRAC_DOMAIN_LOCKS", "/tmp/quad_mrac_domains"))
 
 
+class DomainBusy(RuntimeError):
+    """No id of the range asked for is free."""
+
+
 class DomainLease:
     """An exclusive ROS domain id (``id``) until :meth:`release` (or the process ends)."""
 
@@ -35,7 +39,8 @@ class DomainLease:
             os.write(fd, f"{os.getpid()}\n".encode())
             self.id, self._fd = domain, fd
             return
-        raise RuntimeError(f"every ROS domain id in {ids.start}-{ids.stop - 1} is in use ({lock_dir})")
+        what = f"ROS domain id {ids.start} is" if len(ids) == 1 else f"every ROS domain id in {ids.start}-{ids.stop - 1} is"
+        raise DomainBusy(f"{what} in use by another run ({lock_dir})")
 
     def release(self) -> None:
         if self._fd is not None:

@@ -109,14 +109,24 @@ def prepare(config: str | Path, overrides: Iterable[str], launcher_values: dict[
     return RunSetup(config, tree, run, nodes)
 
 
-def child_environment(domain_id: int, log_dir: Path, extra: dict[str, str] | None = None) -> dict[str, str]:
+DISCOVERY_RANGES = ("localhost", "subnet")  # ROS_AUTOMATIC_DISCOVERY_RANGE values launch.py offers
+
+
+def child_environment(domain_id: int, log_dir: Path, extra: dict[str, str] | None = None,
+                      discovery: str = "localhost", static_peers: str = "") -> dict[str, str]:
     """The environment of every node process: the venv as the ament prefix, its own domain,
-    localhost-only discovery, unbuffered output."""
+    discovery on this machine only unless ``discovery`` = "subnet" (and ``static_peers``: the
+    semicolon-separated hosts of ROS_STATIC_PEERS, reached whatever the range), unbuffered output.
+    The user's own ROS_LOCALHOST_ONLY / ROS_STATIC_PEERS / discovery range never leak in."""
+    if discovery not in DISCOVERY_RANGES:
+        raise ConfigError(f"discovery range {discovery!r}: allowed {' | '.join(DISCOVERY_RANGES)}")
     env = dict(os.environ)
     for key in ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS"):
         env.pop(key, None)
+    if static_peers:
+        env["ROS_STATIC_PEERS"] = static_peers
     env.update(AMENT_PREFIX_PATH=sys.prefix, ROS_DISTRO="jazzy", ROS_DOMAIN_ID=str(domain_id),
-               ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST", RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
+               ROS_AUTOMATIC_DISCOVERY_RANGE=discovery.upper(), RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
                # synchronous publication: the writer delivers in the publishing thread; asynchronous
                # (a FastDDS thread) made the bare ring 40 % slower here (scripts/bench_graph.py --dds)
                RMW_FASTRTPS_PUBLICATION_MODE="SYNCHRONOUS",
@@ -126,15 +136,19 @@ def child_environment(domain_id: int, log_dir: Path, extra: dict[str, str] | Non
     return env
 
 
-def ros_args(params_file: Path, node: str | None = None) -> list[str]:
+def ros_args(params_file: Path, node: str | None = None, sim_time: bool = True) -> list[str]:
     """``--ros-args`` of a node process (``node``: rename it) or of the composed process."""
-    args = ["--ros-args", "--params-file", str(params_file), "-p", "use_sim_time:=true"]
+    args = ["--ros-args", "--params-file", str(params_file), *(["-p", "use_sim_time:=true"] if sim_time else [])]
     return args + ["-r", f"__node:={node}"] if node else args
 
 
 def node_command(name: str, params_file: Path) -> list[str]:
+    """A node's process. The recorder's own runs on wall time (docs/bags.md: log time = receive
+    time; the stamps carry sim time): with use_sim_time its rclpy TimeSource adds a best-effort
+    /clock reader beside the recording one, and twice in tests the recording one fell behind and
+    then received no more /clock (the recorder closed with /clock messages missing)."""
     module = RECORDER_MODULE if name == RECORDER else NODE_MODULES[name]
-    return [sys.executable, "-m", module, *ros_args(params_file, name)]
+    return [sys.executable, "-m", module, *ros_args(params_file, name, sim_time=name != RECORDER)]
 
 
 def composed_command(params_file: Path, with_recorder: bool) -> list[str]:
