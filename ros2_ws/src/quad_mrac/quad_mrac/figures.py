@@ -22,6 +22,7 @@ ROW_HEIGHT = 2.3  # height of one time axis [in]
 MASS_COLOR = "tab:red"
 BUCKETS = 1200  # time axes: a line keeps the min and max of each of this many buckets (~1.3 per pixel column)
 PLANE_POINTS = 6000  # XY plane: at most this many points per line
+PLANE_MIN_SPAN = 0.2  # XY plane: each axis spans at least this [m] (a hover spans nothing)
 
 
 class MassChange(NamedTuple):
@@ -69,6 +70,17 @@ def _line(ax: Axes, t: np.ndarray, y: np.ndarray, *fmt: str, **style) -> None:
 def _path(ax: Axes, x: np.ndarray, y: np.ndarray, *fmt: str, **style) -> None:
     step = max(1, len(x) // PLANE_POINTS)
     ax.plot(x[::step], y[::step], *fmt, **style)
+
+
+def _plane_axes(ax: Axes, title: str, runs: Sequence[TimeSeries]) -> None:
+    """Labels, equal scales, and at least PLANE_MIN_SPAN on each axis around what ``runs`` flew."""
+    for i, set_lim in ((0, ax.set_xlim), (1, ax.set_ylim)):
+        values = np.concatenate([v for s in runs for v in (s.state[:, S.X + i], s.reference[:, i])])
+        lo, hi = np.nanmin(values, initial=np.inf), np.nanmax(values, initial=-np.inf)
+        if np.isfinite(lo) and np.isfinite(hi) and hi - lo < PLANE_MIN_SPAN:
+            set_lim((lo + hi - PLANE_MIN_SPAN) / 2, (lo + hi + PLANE_MIN_SPAN) / 2)
+    ax.set(xlabel="X [m]", ylabel="Y [m]", aspect="equal", adjustable="datalim", title=title)
+    ax.grid(True, alpha=0.3)
 
 
 def _mark_mass(ax: Axes, changes: Sequence[MassChange]) -> None:
@@ -124,13 +136,12 @@ def _position(series: TimeSeries, title: str, changes: Sequence[MassChange], axe
 
 def _xy_plane(series: TimeSeries, title: str) -> Figure:
     fig = Figure(figsize=(6.0, 6.0), dpi=DPI)
-    fig.subplots_adjust(left=0.13, right=0.97, top=0.93, bottom=0.09)
+    fig.subplots_adjust(left=0.16, right=0.97, top=0.93, bottom=0.09)
     ax = fig.subplots()
     _path(ax, series.reference[:, 0], series.reference[:, 1], "k--", linewidth=1.0, label="reference")
     _path(ax, series.state[:, S.X], series.state[:, S.Y], color="tab:blue", linewidth=1.0, label="flown")
     ax.plot(series.state[0, S.X], series.state[0, S.Y], "o", color="tab:blue", label="start")
-    ax.set(xlabel="X [m]", ylabel="Y [m]", aspect="equal", adjustable="datalim", title=title)
-    ax.grid(True, alpha=0.3)
+    _plane_axes(ax, title, [series])
     return fig
 
 
@@ -218,8 +229,7 @@ def _overlay_plane(runs: Mapping[str, TimeSeries]) -> Figure:
     _path(ax, first.reference[:, 0], first.reference[:, 1], "k--", linewidth=1.0, label="reference")
     for label, series in runs.items():
         _path(ax, series.state[:, S.X], series.state[:, S.Y], linewidth=1.0, label=label)
-    ax.set(xlabel="X [m]", ylabel="Y [m]", aspect="equal", adjustable="datalim", title="XY plane of every run")
-    ax.grid(True, alpha=0.3)
+    _plane_axes(ax, "XY plane of every run", list(runs.values()))
     return fig
 
 
