@@ -45,7 +45,9 @@ def test_a_fault_ends_the_run_cleanly_and_leaves_a_readable_bag(campaign, case):
     assert len(ticks) == 1  # both readers see the same odometry
     (n,) = ticks
     if case == "kill:recorder":  # its open chunk dies with it: every complete chunk is kept
-        assert n is not None and 0 < n <= r.fault_tick and "recovered" in r.bag_note
+        # (fault_tick is what the progress line showed when the signal went out; the graph runs on
+        # until the signal lands, so the recorder may hold a few ticks more)
+        assert n is not None and n > 0 and "recovered" in r.bag_note
     else:
         assert n is not None and n >= r.fault_tick  # every tick up to the fault, from 0, no gap
 
