@@ -7,12 +7,15 @@
 
 Runs analyze.py as a user does (a fresh process: interpreter, imports, bag, metrics, figures,
 report), once to warm the caches (numba, matplotlib fonts, page cache), then --repeat times, and
-prints each run's wall and CPU time and the stages analyze.py reports (read, figures), then the
-same stages timed in this process (open, one pass over the bag, decoding, metrics, figures).
+prints each run's wall and CPU time (its forked figure process included) and the stages analyze.py
+reports, then the stages one by one, wall and CPU (start-up in a fresh process; open, one pass over
+the bag, decoding, metrics, figures in this one). The load average is printed too: on a shared
+machine the wall times grow with it, the CPU times much less.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import re
 import resource
 import subprocess
@@ -50,41 +53,54 @@ def analyze_once(bag: Path, out: Path) -> tuple[float, float, str]:
     return wall, cpu, res.stderr
 
 
-def startup() -> float:
-    """Wall time of a process that starts Python and imports analyze.py's modules."""
+def startup() -> tuple[float, float]:
+    """(wall, CPU) of a process that starts Python and imports analyze.py's modules."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     subprocess.run([sys.executable, "-c", f"import sys; sys.path.insert(0, {str(ROOT / 'scripts')!r}); import analyze"],
                    check=True, cwd=ROOT)
-    return time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return time.perf_counter() - start, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
 
 
-def stages(bag: Path, config_dir: Path) -> dict[str, float]:
-    """The analysis' stages: start-up in a fresh process, the rest in this one."""
-    times = {"interpreter and imports": startup()}
+class Stopwatch:
+    """Wall and CPU time of successive stages in this process."""
+
+    def __init__(self) -> None:
+        self.times: dict[str, tuple[float, float]] = {}
+        self._mark()
+
+    def _mark(self) -> None:
+        self._wall, self._cpu = time.perf_counter(), time.process_time()
+
+    def lap(self, name: str) -> None:
+        self.times[name] = (time.perf_counter() - self._wall, time.process_time() - self._cpu)
+        self._mark()
+
+
+def stages(bag: Path, config_dir: Path) -> dict[str, tuple[float, float]]:
+    """The analysis' stages (wall, CPU): start-up in a fresh process, the rest in this one."""
+    first = startup()
     sys.path.insert(0, str(ROOT / "scripts"))
     import analyze
     from quad_mrac import bag_series as B
     from quad_mrac import figures
     from quad_sim.bag_reader import BagReader
     cfg, _ = analyze.bag_config(bag, None, [], config_dir)
-    t = time.perf_counter()
+    watch = Stopwatch()
     reader = BagReader(bag)
-    times["open (read file, summary)"] = time.perf_counter() - t
-    t = time.perf_counter()
+    watch.lap("open (read file, summary)")
     messages = B.read_topics(reader, B.SERIES_TOPICS + (B.DIAGNOSTICS,))
-    times["one pass over the messages"] = time.perf_counter() - t
-    t = time.perf_counter()
+    watch.lap("one pass over the messages")
     series = B.series_from_bag(reader, cfg, messages)
-    times["decode into the TimeSeries"] = time.perf_counter() - t
-    t = time.perf_counter()
+    watch.lap("decode into the TimeSeries")
     rec = B.RecordedRun(bag, series, B.last_run_status(reader, messages[B.DIAGNOSTICS.name]), reader.counts(),
                         reader.truncated, reader.problem)
     B.recorded_metrics(rec, cfg)
-    times["status and metrics"] = time.perf_counter() - t
-    t = time.perf_counter()
+    watch.lap("status and metrics")
     figures.run_figures(series, config_dir / "figures", "bench")
-    times[f"{len(figures.RUN_FIGURES)} figures"] = time.perf_counter() - t
-    return times
+    watch.lap(f"{len(figures.RUN_FIGURES)} figures, one process")
+    return {"interpreter and imports": first, **watch.times}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -110,10 +126,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"run {i + 1}: wall {wall:.2f} s, CPU {cpu:.2f} s ({said})")
         best, median = min(walls), sorted(walls)[len(walls) // 2]
         verdict = "within" if median <= TARGET_S else "OVER"
-        print(f"analyze.py on one 65 s bag: median {median:.2f} s, best {best:.2f} s ({verdict} the {TARGET_S:g} s target)")
-        print("stages:")
-        for name, seconds in stages(bag, work / "stages").items():
-            print(f"  {name:32s} {seconds:6.2f} s")
+        print(f"analyze.py on one 65 s bag: median {median:.2f} s, best {best:.2f} s ({verdict} the {TARGET_S:g} s "
+              f"target); load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+        print("stages (wall / CPU):")
+        for name, (wall, cpu) in stages(bag, work / "stages").items():
+            print(f"  {name:32s} {wall:6.2f} s / {cpu:5.2f} s")
     return 0
 
 
