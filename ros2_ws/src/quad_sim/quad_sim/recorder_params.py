@@ -84,8 +84,9 @@ class RecorderParams:
     status_name: str = "simulator"  # DiagnosticStatus.name whose final status closes the bag
     final_statuses: tuple[str, ...] = FINAL_STATUSES  # values of its 'status' key that end the run
     # After the final status, wait (wall clock) at most this long for the published counts to arrive;
-    # after SIGINT/SIGTERM, take queued messages at most this long (ours: messages in flight) [s]
-    drain_timeout: float = spec(2.0, minimum=0.0)
+    # after SIGINT/SIGTERM, take queued messages at most this long (ours: messages in flight; above
+    # FastDDS's 3 s reliable heartbeat, so a sample resent after a late match still arrives) [s]
+    drain_timeout: float = spec(10.0, minimum=0.0)
     # After SIGINT/SIGTERM: stop taking queued messages once none came for this long (ours) [s]
     quiet_period: float = spec(0.1, minimum=0.0)
 
