@@ -273,10 +273,12 @@ class FaultResult:
 
     @property
     def ok(self) -> bool:
-        """No process left, both readers read the bag, its odometry contiguous past the fault."""
-        ticks = [t for t in self.odom_ticks.values()]
+        """No process left, both readers read the bag, its odometry contiguous from tick 0 past the
+        fault (a killed recorder: up to its last complete chunk, the bag recovered)."""
+        ticks = list(self.odom_ticks.values())
+        least = 1 if self.case == "kill:recorder" and "recovered" in self.bag_note else (self.fault_tick or 0)
         return (not self.left and not self.reader_errors and bool(ticks)
-                and all(t is not None and t >= (self.fault_tick or 0) for t in ticks))
+                and all(t is not None and t >= least for t in ticks))
 
 
 def run_fault(case: str, out: Path, seed: int = 5, duration: float = 60.0, layout: str = "processes",
@@ -387,10 +389,15 @@ def soak_table(result: dict[str, Any]) -> str:
         a, b = first.get(n, 0) / 2**20, last[n] / 2**20
         rows.append(f"| {n} | {a:.1f} | {b:.1f} | {b - a:+.1f} |")
     progress = result["progress"]
-    rows += ["", "| wall time [s] | sim ticks | real-time factor (cumulative) |", "|---|---|---|"]
+    rows += ["", "| wall time [s] | sim ticks | real-time factor since the previous row | since tick 0 |",
+             "|---|---|---|---|"]
     step = max(1, len(progress) // 10)
+    previous = None
+    tick_s = 1.0 / 1000.0  # config/paper_T10.yaml's attitude_rate
     for wall, ticks, rtf in progress[::step] + progress[-1:]:
-        rows.append(f"| {wall:.0f} | {ticks} | {rtf:.2f} |")
+        interval = "" if previous is None else f"{(ticks - previous[1]) * tick_s / (wall - previous[0]):.2f}"
+        rows.append(f"| {wall:.0f} | {ticks} | {interval} | {rtf:.2f} |")
+        previous = (wall, ticks)
     return "\n".join(rows)
 
 
@@ -402,8 +409,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--layout", choices=("processes", "composed"), default=None,
                     help="faults: processes (kills need it); soak: composed unless given")
     ap.add_argument("--soak", action="store_true", help="the soak run instead of the fault campaign")
+    ap.add_argument("--table", metavar="SOAK_JSON", help="print the table of a soak.json written before")
     ap.add_argument("--soak-duration", type=float, default=600.0, help="simulated seconds of the soak run")
     args = ap.parse_args(argv)
+    if args.table:
+        print(soak_table(json.loads(Path(args.table).read_text())))
+        return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if args.soak:

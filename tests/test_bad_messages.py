@@ -401,21 +401,24 @@ DURATION = 1.5  # s of sim time: every case about 7 times (21 cases, one every 1
 
 @pytest.fixture(scope="module")
 def intruded(tmp_path_factory):
-    """(the run with the intruder, the same run without it, what the intruder sent)."""
+    """(the run with the intruder, the same run without it, what the intruder sent). The intruder
+    joins the run's domain first (its /clock subscription then holds tick 0 until it is matched):
+    the domain is leased here and handed to the launcher with --domain-id and its own lock dir."""
     base = tmp_path_factory.mktemp("intruded")
     args = ("--composed", "--duration", str(DURATION))
     clean = Run(base / "clean", *args)
-    run = Run(base / "intruded", *args)
-    end = time.monotonic() + 60
-    while run.domain is None and time.monotonic() < end:
-        time.sleep(0.05)
-    intruder = Intruder(run.domain)
+    lease = DomainLease()
+    intruder = Intruder(lease.id)
+    env = dict(os.environ, QUAD_MRAC_DOMAIN_LOCKS=str(base / "locks"))
+    run = Run(base / "intruded", *args, "--domain-id", str(lease.id), env=env)
     try:
         intruder.spin_while(run)
     finally:
         intruder.close()
+        lease.release()
     assert run.wait() == 0, run.stderr[-3000:]
     assert clean.wait() == 0, clean.stderr[-3000:]
+    assert intruder.clocks > 0  # it was in the run from tick 0 (it may fall behind the graph)
     return run, clean, intruder.sent
 
 

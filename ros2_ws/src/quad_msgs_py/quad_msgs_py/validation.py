@@ -4,7 +4,7 @@ Every input a node of the graph computes from (/clock, /quad/odom, /quad/referen
 /quad/accel_cmd, /quad/attitude_cmd, /quad/motor_cmd) passes :func:`check_message` (the bytes) and
 one of the stamp rules (:func:`check_stamp`, :func:`check_expected_stamp`) before it is decoded. A
 message that fails is :class:`Rejected`, with a one-line reason; the node ignores it and reports it
-on /diagnostics (:func:`rejection_status`, level WARN), so a foreign publisher can neither crash a
+on /diagnostics (:func:`rejection_message`, level WARN), so a foreign publisher can neither crash a
 node nor pass a NaN on to the plant. Rules (all ours, none is the article's):
 
 - layout: the CDR layout of quad_msgs_py.codecs: size (up to 8 trailing bytes allowed), frame
