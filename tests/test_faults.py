@@ -1,7 +1,7 @@
 """Faults, divergence, repeatability and isolation of whole-graph runs (issue 5; scripts/faults.py).
 
-The short fault campaign: each of the six nodes SIGKILLed at a random (seeded) tick, and SIGINT
-and SIGTERM to the launcher, one process per node, four runs at a time. For each: the launcher's
+The short fault campaign: each of the six nodes SIGKILLed at a random (seeded) tick (one process
+per node), and SIGINT and SIGTERM to the launcher (both layouts), four runs at a time. For each: the launcher's
 exit status and how fast it exits, no process left, the bag readable by rosbags and mcap_ros2 with
 odometry stamped every tick from 0 on, and the final status naming what happened. Then a run that
 diverges, two runs of one config in each layout (identical bags, equal to the offline runner), and
@@ -20,23 +20,25 @@ sys.path.insert(0, str(ROOT / "scripts"))
 from faults import NODES, Run, bag_differences, bag_messages, independent_read, run_fault, wait_gone  # noqa: E402
 
 KILL_TICKS = (400, 900)  # a recorder chunk is ~300 ticks: a killed recorder keeps at least one
-EXPECTED = {f"kill:{n}": (1, f"node '{n}' died (killed by SIGKILL)") for n in NODES}
-EXPECTED.update({"sigint": (130, "interrupted by signal SIGINT"), "sigterm": (143, "interrupted by signal SIGTERM")})
+EXPECTED = {(f"kill:{n}", "processes"): (1, f"node '{n}' died (killed by SIGKILL)") for n in NODES}
+for _layout in ("processes", "composed"):
+    EXPECTED.update({("sigint", _layout): (130, "interrupted by signal SIGINT"),
+                     ("sigterm", _layout): (143, "interrupted by signal SIGTERM")})
 
 
 @pytest.fixture(scope="module")
 def campaign(tmp_path_factory):
     base = tmp_path_factory.mktemp("faults")
     with ThreadPoolExecutor(4) as pool:
-        futures = {case: pool.submit(run_fault, case, base / case.replace(":", "-"), 5, 60.0, "processes",
-                                     KILL_TICKS) for case in EXPECTED}
-        return {case: f.result() for case, f in futures.items()}
+        futures = {(case, layout): pool.submit(run_fault, case, base / f"{layout}-{case.replace(':', '-')}", 5,
+                                               60.0, layout, KILL_TICKS) for case, layout in EXPECTED}
+        return {key: f.result() for key, f in futures.items()}
 
 
-@pytest.mark.parametrize("case", list(EXPECTED))
-def test_a_fault_ends_the_run_cleanly_and_leaves_a_readable_bag(campaign, case):
-    r = campaign[case]
-    code, words = EXPECTED[case]
+@pytest.mark.parametrize("case,layout", list(EXPECTED), ids=[f"{c}-{lay}" for c, lay in EXPECTED])
+def test_a_fault_ends_the_run_cleanly_and_leaves_a_readable_bag(campaign, case, layout):
+    r = campaign[case, layout]
+    code, words = EXPECTED[case, layout]
     assert r.exit_code == code and r.status == "aborted" and words in r.reason, (r.exit_code, r.reason)
     assert r.exit_s < 20.0  # stopping everything, closing the bag, metrics.json
     assert r.left == []

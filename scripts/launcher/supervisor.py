@@ -107,13 +107,15 @@ class Progress:
 
 def stop_all(children: list[Child], grace: float, first: int = signal.SIGINT) -> None:
     """``first`` (SIGINT, or the signal the launcher got) to every running child, SIGTERM after
-    ``grace`` s, SIGKILL after 2 s more; then reap."""
+    ``grace`` s, SIGKILL after 2 s more; then reap. Each signal comes with SIGCONT, so a stopped
+    (SIGSTOPped, frozen) process handles it too instead of waiting for the SIGKILL."""
     for sig, wait in ((first, grace), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
         running = [c for c in children if c.returncode is None]
         if not running:
             break
         for child in running:
             child.signal(sig)
+            child.signal(signal.SIGCONT)
         deadline = time.monotonic() + wait
         while time.monotonic() < deadline and any(c.returncode is None for c in running):
             time.sleep(0.02)

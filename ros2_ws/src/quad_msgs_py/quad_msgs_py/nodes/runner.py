@@ -14,6 +14,7 @@ import time
 from typing import Callable, Sequence
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
@@ -52,9 +53,19 @@ def spin_until_finished(executor, nodes: Sequence, stop: StopSignals, grace: flo
     finish. Returns 128 + the signal number if interrupted, else 0."""
     deadline = None
     never = Future()  # spin_until_future_complete runs callbacks back to back: ~30 % less per hop
-    while not all(n.finished for n in nodes):  # than a spin_once loop (EventsExecutor, measured)
-        executor.spin_until_future_complete(never, timeout_sec=0.05)
+    # than a spin_once loop (EventsExecutor, measured); but while callbacks keep coming it does not
+    # return at its timeout, and in one process the lockstep never pauses: a steady timer checks for
+    # a stop and completes ``stopping``, which ends the spin (else a signal waited for SIGKILL)
+    stopping = Future()
+
+    def check() -> None:
         stop.check_launcher()
+        if stop.received and not stopping.done():
+            stopping.set_result(stop.received[0])
+    timer = nodes[0].create_timer(0.05, check, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    while not all(n.finished for n in nodes):
+        executor.spin_until_future_complete(never if stopping.done() else stopping, timeout_sec=0.05)
+        check()
         if stop.received and deadline is None:
             deadline = time.monotonic() + grace
             for node in nodes:
@@ -62,6 +73,7 @@ def spin_until_finished(executor, nodes: Sequence, stop: StopSignals, grace: flo
                     node.interrupt(f"signal {stop.name}")
         if deadline is not None and time.monotonic() > deadline:
             break
+    nodes[0].destroy_timer(timer)
     return 128 + stop.received[0] if stop.received else 0
 
 
