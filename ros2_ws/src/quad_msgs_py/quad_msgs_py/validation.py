@@ -203,11 +203,6 @@ def check_expected_stamp(topic: str, stamp: int, expected: int) -> None:
                               f"{_stamp_text(expected)}", stamp)
 
 
-def duplicate(topic: str, stamp: int) -> Rejected:
-    """A second message of one stamp while the first waits for its tick."""
-    return Rejected(topic, f"duplicate: a message stamped {_stamp_text(stamp)} is waiting already", stamp)
-
-
 def rejection_message(node: str, rejected: Rejected, count: int, stamp: int) -> Any:
     """The /diagnostics DiagnosticArray (stamped ``stamp`` [ns], the node's sim time) a node
     publishes for a rejected input: one status named ``<node>/inputs`` (hardware_id: the node; not
