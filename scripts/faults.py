@@ -62,6 +62,7 @@ class Run:
         self.ticks = 0
         self.rtf: list[tuple[float, int, float]] = []  # (wall s since start, ticks, rtf)
         self.children: dict[int, str] = {}  # pid -> command line, as seen while it ran
+        self.ended: float | None = None  # when the launcher was seen to exit, on psutil's create_time clock
         self._err = threading.Thread(target=self._read_err, daemon=True)
         self._err.start()
         self.stdout = ""
@@ -122,6 +123,7 @@ class Run:
 
     def wait(self, timeout: float = 240.0) -> int:
         code = self.proc.wait(timeout=timeout)
+        self.ended = _process_clock()
         self._err.join(timeout=5.0)
         self._out.join(timeout=5.0)
         return code
@@ -132,7 +134,9 @@ class Run:
 
     def leftovers(self) -> list[str]:
         """Processes of this run still alive: remembered children, or any process whose environment
-        has this run's ROS_DOMAIN_ID (ours excluded)."""
+        has this run's ROS_DOMAIN_ID (ours excluded) and that was started before the launcher exited.
+        A later process with that id belongs to a new run: the launcher frees its domain on exit and a
+        run started after it may draw the same id."""
         left = []
         for pid, cmd in self.children.items():
             if _alive(pid):
@@ -142,11 +146,19 @@ class Run:
                 if p.pid in (os.getpid(), self.proc.pid) or p.pid in self.children:
                     continue
                 try:
+                    if self.ended is not None and p.create_time() > self.ended:
+                        continue
                     if p.environ().get("ROS_DOMAIN_ID") == str(self.domain) and _alive(p.pid):
                         left.append(f"{p.pid} {' '.join(p.cmdline())[:120]}")
                 except psutil.Error:
                     continue
         return left
+
+
+def _process_clock() -> float:
+    """Now on the clock of ``psutil.Process.create_time`` (boot time in whole seconds + uptime), so
+    that a start time compares with it exactly (``time.time()`` can be up to 1 s ahead of it)."""
+    return psutil.boot_time() + float(Path("/proc/uptime").read_text().split()[0])
 
 
 def _alive(pid: int) -> bool:
