@@ -219,6 +219,26 @@ def test_start_waits_for_every_node_and_every_match():
         "recorder does not subscribe to /clock")
 
 
+def test_start_waits_until_the_recorders_subscriptions_see_every_publisher():
+    """The writer side matched is not enough: a reader that has not matched the writer drops its
+    samples. Tick 0 waits for the recorder's own report, and for every publisher on each topic."""
+    reports, graph = _ready_reports()
+    graph = {t: subs + [RECORDER] for t, subs in graph.items()}
+    for node in (SIMULATOR, *CONTROL_NODES):
+        reports[node] = {k: str(int(v) + 1) if k.startswith("pub.") else v for k, v in reports[node].items()}
+    publishers = {t.name: 1 for t in GRAPH_TOPICS} | {"/diagnostics": 5}
+    assert start_blockers(reports, CONTROL_NODES, graph, True, publishers) == ["node 'recorder' has not reported"]
+    recorder = {f"matched.{t.name}": "1" for t in GRAPH_TOPICS}
+    assert start_blockers({**reports, RECORDER: recorder}, CONTROL_NODES, graph, True, publishers) == [
+        "recorder: its subscription to /diagnostics sees 1 of 5 publishers"]
+    recorder["matched./quad/motor_cmd"] = "0"
+    recorder["matched./diagnostics"] = "5"
+    assert start_blockers({**reports, RECORDER: recorder}, CONTROL_NODES, graph, True, publishers) == [
+        "recorder: its subscription to /quad/motor_cmd sees no publisher"]
+    recorder["matched./quad/motor_cmd"] = "1"
+    assert start_blockers({**reports, RECORDER: recorder}, CONTROL_NODES, graph, True, publishers) == []
+
+
 def test_final_counts_name_every_graph_topic():
     finals = {SIMULATOR: {"published./clock": "10", "published./quad/odom": "10", "published./diagnostics": "3"},
               "attitude_controller": final_values({"/quad/motor_cmd": 10, "/diagnostics": 2}, 10, 0.001, 0.0002)}

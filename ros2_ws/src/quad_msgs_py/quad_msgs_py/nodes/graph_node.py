@@ -59,7 +59,8 @@ def start_blockers(node: Node, handshake: "Handshake", expect_recorder: bool) ->
     reports = {name: values for name, (phase, values) in handshake.reports.items() if phase == hs.READY}
     reports[node.get_name()] = {k: str(v) for k, v in endpoint_counts(node).items()}
     graph = {t.name: [i.node_name for i in node.get_subscriptions_info_by_topic(t.name)] for t in GRAPH_TOPICS}
-    return hs.start_blockers(reports, CONTROL_NODES, graph, expect_recorder)
+    publishers = {t.name: node.count_publishers(t.name) for t in GRAPH_TOPICS}
+    return hs.start_blockers(reports, CONTROL_NODES, graph, expect_recorder, publishers)
 
 
 class Handshake:

@@ -7,10 +7,13 @@ Start. Until the run starts, every node reports the matching state of its endpoi
 whenever it changes (phase ``ready``): ``pub.<topic>`` = subscriptions its publisher is matched with,
 ``matched.<topic>`` = publishers its subscription(s) are matched with (the smallest if several). The
 simulator starts tick 0 only when :func:`start_blockers` finds nothing missing: every expected node
-reported; each of their subscriptions sees its publisher; each publisher is matched with every
-subscription the graph shows on its topic (so the recorder, the TimeSource /clock subscriptions and
-every downstream node get tick 0); and, if a recorder is expected, it subscribes to every graph topic
-(a recorder that reports too is checked like any node). Then it sends phase ``running``.
+reported; each of their subscriptions sees every publisher the graph shows on its topic; each
+publisher is matched with every subscription the graph shows on its topic (so the recorder, the
+TimeSource /clock subscriptions and every downstream node get tick 0); and, if a recorder is
+expected, it reported too and subscribes to every graph topic. Matching is checked from both ends
+because DDS discovery is not symmetric: a writer may already send to a reader that has not matched
+the writer yet, and that reader drops the samples (they come back only with a later heartbeat, if
+they are still in the writer's history). Then it sends phase ``running``.
 
 End. At t_end (or on divergence or abort) the simulator sends phase ``end`` with ``status``; every
 node answers phase ``final`` with its counts ``published.<topic>`` and its compute statistics
@@ -29,17 +32,27 @@ PUB, MATCHED, PUBLISHED = "pub.", "matched.", "published."
 
 
 def start_blockers(reports: Mapping[str, Mapping[str, str]], expected: Iterable[str],
-                   graph_subscriptions: Mapping[str, list[str]], expect_recorder: bool) -> list[str]:
+                   graph_subscriptions: Mapping[str, list[str]], expect_recorder: bool,
+                   graph_publishers: Mapping[str, int] | None = None) -> list[str]:
     """What keeps tick 0 from starting (empty: start).
 
     reports: node -> its latest ``ready`` values (the simulator's own included);
-    expected: nodes that must have reported; graph_subscriptions: topic -> names of the nodes of
-    every subscription the graph shows on it (one entry per subscription)."""
+    expected: nodes that must have reported (the recorder is added if ``expect_recorder``);
+    graph_subscriptions: topic -> names of the nodes of every subscription the graph shows on it
+    (one entry per subscription); graph_publishers: topic -> publishers the graph shows on it (at
+    least one is always needed)."""
+    expected = [*expected, *([RECORDER] if expect_recorder else [])]
     blockers = [f"node '{n}' has not reported" for n in expected if n not in reports]
+    publishers = graph_publishers or {}
     for node, values in sorted(reports.items()):
         for key, value in values.items():
-            if key.startswith(MATCHED) and int(value) < 1:
-                blockers.append(f"{node}: its subscription to {key[len(MATCHED):]} sees no publisher")
+            if not key.startswith(MATCHED):
+                continue
+            topic, seen = key[len(MATCHED):], int(value)
+            needed = max(1, publishers.get(topic, 1))
+            if seen < needed:
+                what = "no publisher" if seen == 0 else f"{seen} of {needed} publishers"
+                blockers.append(f"{node}: its subscription to {topic} sees {what}")
     for topic in GRAPH_TOPICS:
         subscriptions = graph_subscriptions.get(topic.name, [])
         report = reports.get(topic.publisher)

@@ -9,10 +9,11 @@ hash go into the bag as ``ros2 bag record`` writes them.
 
 The bag closes when the simulator's final status arrives on ``/diagnostics`` (once every topic
 holds the counts it reports, or after ``drain_timeout``), and after :meth:`RecorderNode.interrupt`
-(SIGINT, SIGTERM: once the queued messages are taken). The node follows the runner protocol of
-quad_msgs_py.nodes.runner (``finished``, ``exit_code``, ``interrupt``). Alone:
-``python -m quad_sim.nodes.recorder_node --ros-args -p bag:=DIR``; in one process with other nodes:
-:func:`create_recorder`, then spin until ``finished``.
+(SIGINT, SIGTERM: once the queued messages are taken). It takes part in the start handshake
+(quad_msgs_py.nodes.handshake), so that tick 0 waits until its subscriptions see every publisher.
+The node follows the runner protocol of quad_msgs_py.nodes.runner (``finished``, ``exit_code``,
+``interrupt``). Alone: ``python -m quad_sim.nodes.recorder_node --ros-args -p bag:=DIR``; in one
+process with other nodes: :func:`create_recorder`, then spin until ``finished``.
 """
 from __future__ import annotations
 
@@ -31,6 +32,7 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
+from quad_msgs_py.nodes.graph_node import Handshake  # noqa: E402
 from quad_msgs_py.nodes.parameters import declare_parameters  # noqa: E402
 from quad_msgs_py.nodes.runner import run_node  # noqa: E402
 from quad_msgs_py.parameters import ConfigError, flatten  # noqa: E402
@@ -88,6 +90,8 @@ class RecorderNode(Node):
         self.create_subscription(DiagnosticArray, DIAGNOSTICS.name, self._on_status, to_rclpy(RECORDER_QOS))
         self._poll_timer = self.create_timer(self.params.discovery_period, self.discover, clock=self._steady)
         self.discover()
+        # reports its subscriptions' matching, so that tick 0 waits until they see every publisher
+        self.handshake = Handshake(self)
         self.get_logger().info(f"recording into {self.bag_path}")
 
     @property
