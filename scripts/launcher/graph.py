@@ -20,7 +20,7 @@ import yaml
 
 from quad_msgs_py.nodes.parameters import combined, params_from_flat
 from quad_msgs_py.nodes.runner import LAUNCHER_PID
-from quad_msgs_py.parameters import ConfigError, ParameterError, WILDCARD, load_params_file, node_params, parse_override
+from quad_msgs_py.parameters import ConfigError, WILDCARD, load_params_file, node_params, parse_override
 from quad_msgs_py.topics import (ATTITUDE_CONTROLLER, FLATNESS_CONVERTER, POSITION_CONTROLLER, RECORDER, SIMULATOR,
                                  TRAJECTORY_GENERATOR)
 from quad_mrac.run_config import RunConfig
