@@ -18,6 +18,7 @@ PYTHON = str(ROOT / ".venv" / "bin" / "python")
 LAUNCH = [PYTHON, str(ROOT / "scripts" / "launch.py")]
 sys.path.insert(0, str(ROOT / "scripts"))
 
+from quad_msgs_py import codecs  # noqa: E402
 from quad_sim.bag_reader import BagReader  # noqa: E402
 
 ALLOWED_MODES = "baseline | case1 | case2 | pid | pid_nn"
@@ -69,9 +70,14 @@ def test_short_run_records_every_message_and_equals_the_offline_runner(tmp_path,
     assert m["status"] == "done" and m["ticks"] == 300 and m["position_mode"] == "case1"
     assert set(m["offline_difference"].values()) == {0.0}  # bit-identical, every signal
     assert "identical in every signal" in res.stderr and "real-time factor" in res.stderr
-    counts = BagReader(out / "bag").counts()
+    reader = BagReader(out / "bag")
+    counts = reader.counts()
     assert {t: counts.get(t, 0) for t in m["published"]} == m["published"]
     assert m["published"]["/quad/odom"] == 300 and m["published"]["/quad/motor_cmd"] == 300
+    # receive times are wall time in both layouts (the header stamps carry sim time)
+    clock = reader.stacked("/clock")
+    assert codecs.stamp_rows(clock.data).tolist() == [k * 1_000_000 for k in range(300)]
+    assert time.time_ns() - 600e9 < clock.log_time.min() <= clock.log_time.max() < time.time_ns()
     assert m["published"]["/quad/reference"] == 301  # one tick ahead: t_end's reference too
     status = json.loads((out / "status.json").read_text())
     assert set(status["nodes"]) == {"simulator", "trajectory_generator", "position_controller",

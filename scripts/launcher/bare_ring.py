@@ -178,8 +178,8 @@ def main() -> int:
         nodes = [RingNode(name, args.ticks, schedule, args.recorder) for name in names]
         recorder = []
         if args.composed and args.recorder:  # the recorder in this process too (-p recorder:bag:=DIR)
-            from quad_sim.nodes.recorder_node import create_recorder
-            recorder = [create_recorder()]
+            from quad_sim.nodes.recorder_node import WALL_TIME, create_recorder
+            recorder = [create_recorder(parameter_overrides=WALL_TIME)]
         if args.composed:
             share_clock(nodes + recorder)
         executor = EventsExecutor()

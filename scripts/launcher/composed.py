@@ -34,8 +34,8 @@ def main() -> int:
         try:
             nodes = [node_class(name)() for name in NODE_MODULES]
             if with_recorder:
-                from quad_sim.nodes.recorder_node import create_recorder
-                nodes.append(create_recorder())
+                from quad_sim.nodes.recorder_node import WALL_TIME, create_recorder
+                nodes.append(create_recorder(parameter_overrides=WALL_TIME))
         except (ParameterError, ConfigError) as exc:
             print(str(exc), file=sys.stderr)
             return EXIT_PARAMETERS

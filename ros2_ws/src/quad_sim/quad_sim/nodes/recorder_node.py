@@ -43,6 +43,9 @@ from quad_sim.recorder_params import (RECORDER_QOS, FinalStatus, QosProfile, Rec
                                       default_bag_name, final_status, qos_yaml, request_for)
 
 DRAIN_PERIOD = 0.01  # how often a closing recorder checks whether it may close [s]
+WALL_TIME = [Parameter("use_sim_time", value=False)]
+"""Overrides that keep a recorder on wall time in a process whose nodes run on sim time (the
+launcher's layouts record wall receive times in both; docs/bags.md)."""
 
 
 def to_rclpy(profile: QosProfile) -> QoSProfile:
