@@ -8,8 +8,8 @@
 Runs analyze.py as a user does (a fresh process: interpreter, imports, bag, metrics, figures,
 report), once to warm the caches (numba, matplotlib fonts, page cache), then --repeat times, and
 prints each run's wall and CPU time (its forked figure process included) and the stages analyze.py
-reports, then the stages one by one, wall and CPU (start-up in a fresh process; open, one pass over
-the bag, decoding, metrics, figures in this one). The load average is printed too: on a shared
+reports, then the stages one by one, wall and CPU (start-up in a fresh process; open, the
+TimeSeries, metrics, figures in this one). The load average is printed too: on a shared
 machine the wall times grow with it, the CPU times much less.
 """
 from __future__ import annotations
@@ -90,12 +90,9 @@ def stages(bag: Path, config_dir: Path) -> dict[str, tuple[float, float]]:
     watch = Stopwatch()
     reader = BagReader(bag)
     watch.lap("open (read file, summary)")
-    messages = B.read_topics(reader, B.SERIES_TOPICS + (B.DIAGNOSTICS,))
-    watch.lap("one pass over the messages")
-    series = B.series_from_bag(reader, cfg, messages)
-    watch.lap("decode into the TimeSeries")
-    rec = B.RecordedRun(bag, series, B.last_run_status(reader, messages[B.DIAGNOSTICS.name]), reader.counts(),
-                        reader.truncated, reader.problem)
+    series = B.series_from_bag(reader, cfg)
+    watch.lap("index, stack, decode: TimeSeries")
+    rec = B.RecordedRun(bag, series, B.last_run_status(reader), reader.counts(), reader.truncated, reader.problem)
     B.recorded_metrics(rec, cfg)
     watch.lap("status and metrics")
     figures.run_figures(series, config_dir / "figures", "bench")

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, NamedTuple
+from typing import Any, Mapping, NamedTuple
 
 import numpy as np
 import yaml
@@ -34,25 +34,6 @@ PER_POSITION_TICK = (REFERENCE, ACCEL_CMD, DELTA_HAT, MRAC_TELEMETRY, ATTITUDE_C
 SERIES_TOPICS = (*PER_TICK, *PER_POSITION_TICK, SIM_PARAMS)
 """The topics a TimeSeries needs (a bag without one of them cannot be analysed)."""
 LAUNCHER_PARAMS = "params.yaml"  # written by scripts/launch.py next to the bag directory
-
-
-def read_topics(reader: BagReader, topics: Iterable[Topic]) -> dict[str, list[bytes]]:
-    """Every message of ``topics`` (CDR bytes), in one pass over the file. BagError naming the
-    first topic the bag lacks."""
-    names = [t.name for t in topics]
-    reader.require(*names)
-    out: dict[str, list[bytes]] = {name: [] for name in names}
-    for msg in reader.messages(names):
-        out[msg.topic].append(msg.data)
-    return out
-
-
-def stack(reader: BagReader, topic: str, messages: list[bytes]) -> np.ndarray:
-    """Messages of one size (every per-tick topic of our graph) -> (n, size) uint8 rows."""
-    sizes = {len(d) for d in messages}
-    if len(sizes) > 1:
-        raise BagError(f"{reader.path}: messages of {topic} differ in size ({min(sizes)}-{max(sizes)} bytes)")
-    return np.frombuffer(b"".join(messages), dtype=np.uint8).reshape(len(messages), sizes.pop() if messages else 0)
 
 
 def _ticks(rows: np.ndarray, tick_ns: float) -> np.ndarray:
@@ -80,13 +61,12 @@ def complete_ticks(ticks: Mapping[str, np.ndarray], decimation: int) -> int:
     return max(0, min(ends)) if ticks[SIM_PARAMS.name].size else 0
 
 
-def series_from_bag(bag: Path | BagReader, run: RunConfig,
-                    messages: Mapping[str, list[bytes]] | None = None) -> TimeSeries:
-    """The TimeSeries of a recorded run (ticks: as many as every topic reached); ``messages``: the
-    bag's messages of SERIES_TOPICS if already read (:func:`read_topics`)."""
+def series_from_bag(bag: Path | BagReader, run: RunConfig) -> TimeSeries:
+    """The TimeSeries of a recorded run (ticks: as many as every topic reached). BagError naming
+    the first topic of SERIES_TOPICS the bag lacks."""
     reader = bag if isinstance(bag, BagReader) else BagReader(bag)
-    messages = read_topics(reader, SERIES_TOPICS) if messages is None else messages
-    rows = {t.name: stack(reader, t.name, messages[t.name]) for t in SERIES_TOPICS}
+    reader.require(*(t.name for t in SERIES_TOPICS))
+    rows = {t.name: reader.stacked(t.name).data for t in SERIES_TOPICS}
     tick_ns = codecs.NS_PER_S / run.simulator.attitude_rate
     ticks = {name: _ticks(r, tick_ns) for name, r in rows.items()}
     step = float(np.median(np.diff(codecs.stamp_rows(rows[ODOM.name])))) if len(rows[ODOM.name]) > 1 else tick_ns
@@ -124,9 +104,12 @@ def series_from_bag(bag: Path | BagReader, run: RunConfig,
     return series
 
 
-def last_run_status(reader: BagReader, diagnostics: list[bytes]) -> codecs.RunStatus | None:
+def last_run_status(reader: BagReader) -> codecs.RunStatus | None:
     """The simulator's last status among the bag's /diagnostics messages (None if there is none)."""
-    decode = reader.decoder(DIAGNOSTICS.name) if diagnostics else None
+    if DIAGNOSTICS.name not in reader.topics:
+        return None
+    diagnostics = [m.data for m in reader.messages([DIAGNOSTICS.name])]
+    decode = reader.decoder(DIAGNOSTICS.name)
     for data in reversed(diagnostics):
         status = codecs.decode_run_status(decode(data))
         if status is not None:
@@ -149,10 +132,8 @@ class RecordedRun:
 def read_recorded_run(bag: Path, run: RunConfig) -> RecordedRun:
     """Open ``bag`` (a directory or its .mcap; BagError with a one-line message) and read its run."""
     reader = BagReader(bag)
-    has_diagnostics = DIAGNOSTICS.name in reader.topics
-    messages = read_topics(reader, SERIES_TOPICS + ((DIAGNOSTICS,) if has_diagnostics else ()))
-    series = series_from_bag(reader, run, messages)
-    status = last_run_status(reader, messages.get(DIAGNOSTICS.name, []))
+    series = series_from_bag(reader, run)
+    status = last_run_status(reader)
     return RecordedRun(Path(bag), series, status, reader.counts(), reader.truncated, reader.problem)
 
 

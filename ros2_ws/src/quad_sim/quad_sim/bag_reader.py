@@ -4,6 +4,10 @@
 QoS and message counts, and iterates the messages in file order as raw CDR bytes or decoded with
 ``mcap_ros2``. A file cut short (recorder killed, disk full) is read as far as its last complete
 chunk and reported as truncated. Every problem is a :class:`BagError` with a one-line message.
+
+The records are indexed in bulk, once per reader: a numba kernel walks each chunk's records
+(channel, times, where the data is), so :meth:`BagReader.stacked` is an index selection and a row
+copy per topic, with no Python step per message.
 """
 from __future__ import annotations
 
@@ -22,11 +26,13 @@ from mcap.opcode import Opcode
 from mcap.records import Channel, ChunkIndex, Footer, Metadata, Schema, Statistics
 from mcap_ros2.decoder import DecoderFactory
 
+from quad_msgs_py.jit import kernel
+
 MAGIC = b"\x89MCAP0\r\n"
 _RECORD = struct.Struct("<BQ")  # opcode, body length
-_MESSAGE = struct.Struct("<HIQQ")  # channel, sequence, log time, publish time
 _CHUNK = struct.Struct("<QQQI")  # start time, end time, uncompressed size, uncompressed crc
 _FOOTER_SIZE = 1 + 8 + 8 + 8 + 4
+_MESSAGE_HEADER = 2 + 4 + 8 + 8  # a Message body before its data: channel u16, sequence u32, log, publish time u64
 _PARSERS = {Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read, Opcode.METADATA: Metadata.read,
             Opcode.STATISTICS: Statistics.read, Opcode.CHUNK_INDEX: ChunkIndex.read,
             Opcode.FOOTER: Footer.read}
@@ -62,7 +68,62 @@ class DecodedMessage(NamedTuple):
 class Stacked(NamedTuple):
     log_time: np.ndarray  # (n,) int64 ns
     publish_time: np.ndarray  # (n,) int64 ns
-    data: np.ndarray  # (n, size) uint8: row i = CDR bytes of message i (read-only)
+    data: np.ndarray  # (n, size) uint8: row i = CDR bytes of message i
+
+
+class _Index(NamedTuple):
+    """Every Message record of the readable part of a bag, in file order."""
+    blocks: list[np.ndarray]  # uint8 runs of records (a chunk's content, or one top-level record)
+    block: np.ndarray  # (n,) int64: the run holding message i
+    channel: np.ndarray  # (n,) int64 channel id
+    log_time: np.ndarray  # (n,) int64 ns
+    publish_time: np.ndarray  # (n,) int64 ns
+    start: np.ndarray  # (n,) int64: offset of the message's data in its run
+    length: np.ndarray  # (n,) int64: bytes of data
+
+
+@kernel
+def _uint(buf: np.ndarray, at: int, size: int) -> int:
+    value = 0
+    for i in range(size - 1, -1, -1):
+        value = (value << 8) | int(buf[at + i])
+    return value
+
+
+@kernel
+def _walk_records(buf: np.ndarray, opcode: np.ndarray, body: np.ndarray, body_length: np.ndarray,
+                  channel: np.ndarray, log_time: np.ndarray, publish_time: np.ndarray) -> int:
+    """Index a run of MCAP records (opcode u8, body length u64, body): each record's opcode, body
+    offset and length, and for a Message record (opcode 5) its channel id, log and publish time.
+    Outputs hold at least len(buf) // 9 + 1 entries. Returns the number of records, or -1 - offset
+    of a record that does not fit in the run."""
+    n, pos, end = 0, 0, buf.shape[0]
+    while pos < end:
+        if end - pos < 9:
+            return -1 - pos
+        length = _uint(buf, pos + 1, 8)
+        if length < 0 or length > end - pos - 9:
+            return -1 - pos
+        opcode[n] = buf[pos]
+        body[n] = pos + 9
+        body_length[n] = length
+        if buf[pos] == 0x05 and length >= 22:
+            channel[n] = _uint(buf, pos + 9, 2)
+            log_time[n] = _uint(buf, pos + 15, 8)
+            publish_time[n] = _uint(buf, pos + 23, 8)
+        else:
+            channel[n] = -1
+        n += 1
+        pos += 9 + length
+    return n
+
+
+@kernel
+def _copy_rows(buf: np.ndarray, starts: np.ndarray, out: np.ndarray) -> None:
+    """out[i] = buf[starts[i]:starts[i] + out.shape[1]] (messages of one size -> rows)."""
+    size = out.shape[1]
+    for i in range(starts.shape[0]):
+        out[i, :] = buf[starts[i]:starts[i] + size]
 
 
 def _parse(opcode: int, body: bytes) -> Any:
@@ -125,6 +186,7 @@ class BagReader:
         self._counts: dict[int, int] = {}
         self._profile = ""
         self._complete = False  # the file ends with a footer and the closing magic
+        self._index: _Index | None = None
         if not self._read_summary():
             self._scan()
         if self._profile != "ros2":
@@ -159,40 +221,49 @@ class BagReader:
     def messages(self, topics: Iterable[str] | None = None) -> Iterator[RawMessage]:
         """Messages in file order (= receive order for our recorder), optionally of some topics only."""
         names = {c.id: c.topic for c in self.channels.values()}
-        wanted = None
-        if topics is not None:
-            topics = list(topics)
-            self.require(*topics)
-            wanted = {c.id for c in self.channels.values() if c.topic in topics}
-        unpack = _MESSAGE.unpack_from
-        try:
-            for records in self._record_blocks():
-                pos, end = 0, len(records)
-                while pos < end:
-                    opcode, length = _RECORD.unpack_from(records, pos)
-                    start = pos + 9
-                    pos = start + length
-                    if opcode == Opcode.MESSAGE:
-                        channel, _, log_time, publish_time = unpack(records, start)
-                        if wanted is None or channel in wanted:
-                            yield RawMessage(names[channel], log_time, publish_time, records[start + 22:pos])
-        except _Truncated as damage:  # inside a file whose summary said it was complete
-            raise BagError(f"{self.mcap_path} is damaged: {damage.why} at byte {damage.pos}") from None
+        index = self._messages_of(topics)
+        chosen = self._selection(index, None if topics is None else list(topics))
+        blocks = index.blocks
+        for b, channel, log_time, publish_time, start, length in zip(
+                *(column[chosen].tolist() for column in (index.block, index.channel, index.log_time,
+                                                          index.publish_time, index.start, index.length))):
+            yield RawMessage(names[channel], log_time, publish_time, blocks[b][start:start + length].tobytes())
 
     def stacked(self, topic: str) -> Stacked:
         """All messages of a topic as one (n, size) uint8 array, for vectorised field extraction
         (per-message decoding costs 40-120 us in Python; a fixed-layout topic needs none). Every
         message of the topic must have the same size."""
-        log_times, publish_times, rows = [], [], []
-        for msg in self.messages([topic]):
-            log_times.append(msg.log_time)
-            publish_times.append(msg.publish_time)
-            rows.append(msg.data)
-        sizes = {len(r) for r in rows}
-        if len(sizes) > 1:
-            raise BagError(f"{self.path}: messages of {topic} differ in size ({min(sizes)}-{max(sizes)} bytes)")
-        data = np.frombuffer(b"".join(rows), dtype=np.uint8).reshape(len(rows), sizes.pop() if rows else 0)
-        return Stacked(np.array(log_times, dtype=np.int64), np.array(publish_times, dtype=np.int64), data)
+        index = self._messages_of([topic])
+        chosen = self._selection(index, [topic])
+        lengths = index.length[chosen]
+        if lengths.size and lengths.min() != lengths.max():
+            raise BagError(f"{self.path}: messages of {topic} differ in size ({lengths.min()}-{lengths.max()} bytes)")
+        data = np.empty((chosen.size, int(lengths[0]) if lengths.size else 0), dtype=np.uint8)
+        blocks, starts = index.block[chosen], index.start[chosen]
+        bounds = [0, *(np.flatnonzero(np.diff(blocks)) + 1).tolist(), chosen.size]
+        for lo, hi in zip(bounds[:-1], bounds[1:]):
+            if hi > lo:
+                _copy_rows(index.blocks[int(blocks[lo])], starts[lo:hi], data[lo:hi])
+        return Stacked(index.log_time[chosen], index.publish_time[chosen], data)
+
+    def _messages_of(self, topics: Iterable[str] | None) -> _Index:
+        """The message index (built on first use); BagError for a topic the bag lacks or a damaged
+        record in a file whose summary said it was complete."""
+        if topics is not None:
+            self.require(*topics)
+        if self._index is None:
+            self._index, damage = self._build_index()
+            if damage is not None:
+                self._index = None
+                raise BagError(f"{self.mcap_path} is damaged: {damage.why} at byte {damage.pos}")
+        return self._index
+
+    def _selection(self, index: _Index, topics: list[str] | None) -> np.ndarray:
+        """Positions in ``index`` of the messages of ``topics`` (all if None), in file order."""
+        if topics is None:
+            return np.arange(index.channel.size)
+        wanted = [c.id for c in self.channels.values() if c.topic in topics]
+        return np.flatnonzero(np.isin(index.channel, wanted))
 
     def decoder(self, topic: str) -> Callable[[bytes], Any]:
         """The mcap_ros2 decoder of a topic's messages (CDR bytes -> object)."""
@@ -280,35 +351,53 @@ class BagReader:
 
     def _scan(self) -> None:
         """Walk the data section of a file without a usable summary, as far as it is intact."""
-        counts: dict[int, int] = {}
-        pos = self._header()
-        try:
-            for records in self._record_blocks(pos, learn=True):
-                at, end = 0, len(records)
-                while at < end:
-                    opcode, length = _RECORD.unpack_from(records, at)
-                    if opcode == Opcode.MESSAGE:
-                        channel = struct.unpack_from("<H", records, at + 9)[0]
-                        counts[channel] = counts.get(channel, 0) + 1
-                    elif opcode in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA):
-                        self._learn(opcode, records[at + 9:at + 9 + length])
-                    at += 9 + length
-        except _Truncated as cut:
+        self._index, cut = self._build_index(self._header(), learn=True)
+        channels, counts = np.unique(self._index.channel, return_counts=True)
+        self._counts = dict(zip(channels.tolist(), counts.tolist()))
+        readable = int(counts.sum())
+        if cut is not None:
             self.truncated = True
             self.dropped_bytes = len(self._data) - cut.pos
-            self.problem = (f"{cut.why} at byte {cut.pos} of {len(self._data)}; "
-                            f"{sum(counts.values())} messages before it are readable")
+            self.problem = f"{cut.why} at byte {cut.pos} of {len(self._data)}; {readable} messages before it are readable"
             self._data_end = cut.pos
-        else:
-            if not self._complete:
-                self.truncated = True
-                self.problem = (f"summary cut short after the data section ({len(self._data)} bytes); "
-                                f"all {sum(counts.values())} messages are readable")
-        self._counts = counts
+        elif not self._complete:
+            self.truncated = True
+            self.problem = (f"summary cut short after the data section ({len(self._data)} bytes); "
+                            f"all {readable} messages are readable")
 
-    def _record_blocks(self, pos: int | None = None, learn: bool = False) -> Iterator[bytes]:
-        """Successive runs of records: each chunk's decompressed content, and top-level records one at
-        a time. Stops at DataEnd, or (raising _Truncated) at the first incomplete or damaged record."""
+    def _build_index(self, pos: int | None = None, learn: bool = False) -> tuple[_Index, _Truncated | None]:
+        """Index the Message records from ``pos`` (default: the first data record) up to the first
+        incomplete or damaged record, which is returned too (None if there is none). ``learn``: take
+        schemas, channels and metadata on the way (a file without a usable summary)."""
+        blocks: list[np.ndarray] = []
+        parts: list[tuple[np.ndarray, ...]] = []
+        scratch = [np.empty(0, dtype=np.int64) for _ in range(6)]
+        damage = None
+        try:
+            for at, records in self._record_blocks(pos, learn):
+                buf = np.frombuffer(records, dtype=np.uint8)
+                if scratch[0].size < buf.size // 9 + 1:
+                    scratch = [np.empty(buf.size // 9 + 1, dtype=np.int64) for _ in range(6)]
+                opcode, body, length, channel, log_time, publish_time = scratch
+                n = _walk_records(buf, opcode, body, length, channel, log_time, publish_time)
+                if n < 0:
+                    raise _Truncated(at, f"record cut short inside a chunk (at its byte {-1 - n})")
+                if learn:
+                    for i in np.flatnonzero(np.isin(opcode[:n], (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA))):
+                        self._learn(int(opcode[i]), records[body[i]:body[i] + length[i]])
+                keep = np.flatnonzero(channel[:n] >= 0)
+                parts.append((np.full(keep.size, len(blocks), dtype=np.int64), channel[keep], log_time[keep],
+                              publish_time[keep], body[keep] + _MESSAGE_HEADER, length[keep] - _MESSAGE_HEADER))
+                blocks.append(buf)
+        except _Truncated as cut:
+            damage = cut
+        columns = [np.concatenate(c) for c in zip(*parts)] if parts else [np.zeros(0, dtype=np.int64)] * 6
+        return _Index(blocks, *columns), damage
+
+    def _record_blocks(self, pos: int | None = None, learn: bool = False) -> Iterator[tuple[int, Any]]:
+        """Successive runs of records with the file offset they start at: each chunk's decompressed
+        content, and top-level Message records one at a time. Stops at DataEnd, or (raising
+        _Truncated) at the first incomplete or damaged record."""
         data = self._data
         pos = self._header() if pos is None else pos
         end = self._data_end
@@ -322,19 +411,20 @@ class BagReader:
             if opcode == Opcode.DATA_END:
                 return
             if opcode == Opcode.CHUNK:
-                yield self._chunk_records(pos, body_end)
+                yield pos, self._chunk_records(pos, body_end)
             elif opcode in (Opcode.MESSAGE, Opcode.SCHEMA, Opcode.CHANNEL, Opcode.METADATA):
                 if learn and opcode != Opcode.MESSAGE:
                     self._learn(opcode, data[pos + 9:body_end])
                 elif opcode == Opcode.MESSAGE:
-                    yield data[pos:body_end]
+                    yield pos, data[pos:body_end]
             elif opcode == Opcode.FOOTER:
                 return
             pos = body_end
         if learn and pos >= len(self._data):
             raise _Truncated(pos, "file ends without a data-end record")
 
-    def _chunk_records(self, pos: int, body_end: int) -> bytes:
+    def _chunk_records(self, pos: int, body_end: int) -> Any:
+        """The records of the chunk at ``pos`` (bytes, or a view of the file when uncompressed)."""
         data = self._data
         start, _, size, crc = _CHUNK.unpack_from(data, pos + 9)
         at = pos + 9 + _CHUNK.size
@@ -342,7 +432,7 @@ class BagReader:
         compression = data[at + 4:at + 4 + name_length].decode()
         at += 4 + name_length
         records_length = struct.unpack_from("<Q", data, at)[0]
-        payload = data[at + 8:at + 8 + records_length]
+        payload = memoryview(data)[at + 8:at + 8 + records_length]
         self.compressions.add(compression)
         try:
             if compression == "zstd":
