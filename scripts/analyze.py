@@ -29,11 +29,8 @@ import multiprocessing
 import os
 import sys
 import time
-from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence
-
-import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_CONFIG = ROOT / "config" / "paper.yaml"
@@ -80,17 +77,12 @@ def run_label(bag: Path, taken: set[str]) -> str:
     return label
 
 
-def bag_config(bag: Path, config: str | None, overrides: Sequence[str], out: Path) -> tuple[RunConfig, str]:
-    """The run's parameters and where they came from (ORIGIN_*); the launcher's file, reduced to the
-    control nodes' parameters, is kept as out/config.yaml."""
+def bag_config(bag: Path, config: str | None, overrides: Sequence[str]) -> tuple[RunConfig, str]:
+    """The run's parameters and where they came from (ORIGIN_*)."""
     found = None if config else launcher_params(bag)
     try:
         if found is not None:
-            out.mkdir(parents=True, exist_ok=True)
-            reduced = out / "config.yaml"
-            reduced.write_text(f"# the control nodes' parameters of {found.path} (scripts/analyze.py)\n"
-                               + yaml.safe_dump(found.tree, sort_keys=False))
-            return replace(load_run_config(reduced, overrides), source=str(found.path)), ORIGIN_LAUNCHER
+            return load_run_config(found, overrides, launcher_file=True), ORIGIN_LAUNCHER
         return load_run_config(config or DEFAULT_CONFIG, overrides), ORIGIN_GIVEN if config else ORIGIN_DEFAULT
     except (ConfigError, ParameterError) as exc:
         raise AnalysisError(str(exc), EXIT_CONFIG) from None
@@ -99,7 +91,7 @@ def bag_config(bag: Path, config: str | None, overrides: Sequence[str], out: Pat
 def analyse_bag(bag: Path, label: str, args: argparse.Namespace, out: Path) -> tuple[dict[str, Any], TimeSeries]:
     """DIR/<run>/metrics.json of one bag; returns (metrics, series)."""
     run_dir = out / label
-    cfg, origin = bag_config(bag, args.config, args.set, run_dir)
+    cfg, origin = bag_config(bag, args.config, args.set)
     start = time.perf_counter()
     try:
         rec = read_recorded_run(bag, cfg)

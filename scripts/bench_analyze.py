@@ -78,7 +78,7 @@ class Stopwatch:
         self._mark()
 
 
-def stages(bag: Path, config_dir: Path) -> dict[str, tuple[float, float]]:
+def stages(bag: Path, out: Path) -> dict[str, tuple[float, float]]:
     """The analysis' stages (wall, CPU): start-up in a fresh process, the rest in this one."""
     first = startup()
     sys.path.insert(0, str(ROOT / "scripts"))
@@ -86,7 +86,7 @@ def stages(bag: Path, config_dir: Path) -> dict[str, tuple[float, float]]:
     from quad_mrac import bag_series as B
     from quad_mrac import figures
     from quad_sim.bag_reader import BagReader
-    cfg, _ = analyze.bag_config(bag, None, [], config_dir)
+    cfg, _ = analyze.bag_config(bag, None, [])
     watch = Stopwatch()
     reader = BagReader(bag)
     watch.lap("open (read file, summary)")
@@ -95,7 +95,7 @@ def stages(bag: Path, config_dir: Path) -> dict[str, tuple[float, float]]:
     rec = B.RecordedRun(bag, series, B.last_run_status(reader), reader.counts(), reader.truncated, reader.problem)
     B.recorded_metrics(rec, cfg)
     watch.lap("status and metrics")
-    figures.run_figures(series, config_dir / "figures", "bench")
+    figures.run_figures(series, out / "figures", "bench")
     watch.lap(f"{len(figures.RUN_FIGURES)} figures, one process")
     return {"interpreter and imports": first, **watch.times}
 

@@ -3,29 +3,34 @@ report; bad inputs as one-line errors.
 
 One compare.py call records two experiments through the composed graph (case2_zero: NN and Case II
 gains; pid: no NN, PID attitude) over the whole 65 s scenario at a 100 Hz lockstep (6,500 ticks each,
-so every metric window is reached); the other tests reuse its bags.
+so every metric window is reached); most other tests reuse its bags. One more launcher run of 1 s
+has its position loop at 200 Hz under the 1 kHz attitude loop.
 """
 import json
 import re
 import shutil
 import subprocess
 import sys
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 ROOT = Path(__file__).resolve().parents[1]
 PYTHON = str(ROOT / ".venv" / "bin" / "python")
 sys.path.insert(0, str(ROOT / "scripts"))
 
 from quad_msgs_py.topics import ACCEL_CMD, ACCEL_TRUE, ODOM, SIM_PARAMS  # noqa: E402
-from quad_mrac.bag_series import PER_POSITION_TICK, PER_TICK, by_tick, complete_ticks, series_from_bag  # noqa: E402
+from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
+from quad_mrac import metrics as M  # noqa: E402
+from quad_mrac.bag_series import (PER_POSITION_TICK, PER_TICK, by_tick, complete_ticks, read_recorded_run,  # noqa: E402
+                                  recorded_metrics, series_from_bag)
 from quad_mrac.closed_loop import ClosedLoop  # noqa: E402
 from quad_mrac.experiments import EXPERIMENTS  # noqa: E402
 from quad_mrac.figures import OVERLAY_FIGURES, RUN_FIGURES, envelope, mass_changes  # noqa: E402
-from quad_mrac.metrics import NN_MODES, TimeSeries, compute_metrics  # noqa: E402
+from quad_mrac.metrics import NN_MODES, TimeSeries, compute_metrics, run_metrics  # noqa: E402
 from quad_mrac.run_config import load_run_config  # noqa: E402
 from quad_sim.bag_reader import BagReader  # noqa: E402
 from quad_sim.bag_writer import BagWriter  # noqa: E402
@@ -200,3 +205,65 @@ def test_a_config_that_does_not_match_the_bag_or_is_invalid_is_refused(compared,
     assert_one_line_error(res, 1, "/quad/odom is not stamped every 1/attitude_rate = 1 ms (median step 10 ms)")
     res = analyze(bag, "--out", tmp_path / "r", "--set", "position_controller.mode=fuzzy")
     assert_one_line_error(res, 2, "position_controller: parameter 'mode' = 'fuzzy' is invalid")
+
+
+EIGHT_FROM = 0.3  # [s]
+
+
+@pytest.fixture(scope="module")
+def position_at_200hz(tmp_path_factory):
+    """A 1 s launcher run (composed), position loop at 200 Hz, attitude loop and lockstep at 1 kHz, the
+    figure eight from 0.3 s on (so the reference moves)."""
+    out = tmp_path_factory.mktemp("rate200") / "run"
+    res = subprocess.run([PYTHON, str(ROOT / "scripts" / "launch.py"), "--config", str(CONFIG), "--composed",
+                          "--duration", "1", "--out", str(out), "--check-offline", "--set", "/**.position_rate=200",
+                          "--set", f"trajectory_generator.takeoff_time={EIGHT_FROM}"],
+                         capture_output=True, text=True, timeout=180, cwd=ROOT)
+    assert res.returncode == 0, res.stderr[-3000:]
+    return out
+
+
+def test_bag_equals_offline_with_the_position_loop_slower_than_the_attitude_loop(position_at_200hz, monkeypatch):
+    out = position_at_200hz
+    cfg = load_run_config(out / "params.yaml", launcher_file=True)
+    assert (cfg.decimation, cfg.simulator.attitude_rate) == (5, 1000.0)
+    assert set(json.loads((out / "metrics.json").read_text())["offline_difference"].values()) == {0.0}
+    offline = ClosedLoop(cfg).run().series
+    rec = read_recorded_run(out / "bag", cfg)
+    for f in fields(TimeSeries):
+        assert np.array_equal(getattr(rec.series, f.name), getattr(offline, f.name)), f.name
+    # the reference is r of the last position tick, held over the next four ticks, as u is (on the
+    # figure eight a reference sampled every tick would differ)
+    periods = offline.reference.reshape(-1, 5, offline.reference.shape[1])
+    assert np.array_equal(offline.reference, np.repeat(periods[:, 0], 5, axis=0))
+    moving = offline.t[::5] >= EIGHT_FROM
+    assert np.all(np.diff(periods[moving, 0, 1]) > 0)  # Y_d rises from 0 as the eight begins
+    # the metric windows moved into the 1 s run, so every metric has a value
+    monkeypatch.setattr(M, "XY_WINDOW", (EIGHT_FROM, 1.0))
+    monkeypatch.setattr(M, "Z_WINDOWS", {"z_err_30_35": (0.0, 0.5), "z_err_60_65": (0.5, 1.0)})
+    expected = run_metrics(offline, cfg, "done", "", 1.0)
+    keys = compute_metrics(offline, 1e-3, True).keys()
+    assert all(expected[k] is not None for k in keys)
+    got = recorded_metrics(rec, cfg)
+    assert {k: got[k] for k in keys} == {k: expected[k] for k in keys}
+
+
+def test_a_launcher_params_file_loads_with_its_node_only_values_left_out(position_at_200hz, tmp_path):
+    params = position_at_200hz / "params.yaml"
+    with pytest.raises(ParameterError, match="simulator: parameter '(status_file|expect_recorder)'"):
+        load_run_config(params)  # node-only values are not the simulator dataclass's
+    cfg = load_run_config(params, launcher_file=True)
+    given = [f"{node}.position_rate=200" for node in ("trajectory_generator", "position_controller",
+                                                      "flatness_converter")]
+    given.append(f"trajectory_generator.takeoff_time={EIGHT_FROM}")
+    assert cfg == replace(load_run_config(CONFIG, given, duration=1.0), source=str(params))
+    tree = yaml.safe_load(params.read_text())
+    tree["position_controller"]["ros__parameters"]["mode"] = "fuzzy"  # a control-node value is still checked
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(tree))
+    with pytest.raises(ParameterError, match="position_controller: parameter 'mode' = 'fuzzy'"):
+        load_run_config(tmp_path / "params.yaml", launcher_file=True)
+    del tree["recorder"]  # so is the set of nodes
+    tree["rogue_node"] = {"ros__parameters": {"x": 1}}
+    (tmp_path / "params.yaml").write_text(yaml.safe_dump(tree))
+    with pytest.raises(ConfigError, match="unknown node 'rogue_node'"):
+        load_run_config(tmp_path / "params.yaml", launcher_file=True)

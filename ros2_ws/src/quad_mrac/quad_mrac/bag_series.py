@@ -10,23 +10,23 @@ the offline runner on the same config give the same metrics (the graph is bit-id
 A bag cut short (recorder killed) is read as far as its last complete chunk and the series ends at
 the last tick every topic reached. The run's status (done / diverged / aborted, wall time) is the
 simulator's last status on /diagnostics. The bag holds no parameters; the launcher writes the run's
-params file beside it (``OUT/params.yaml`` for ``OUT/bag``), which :func:`launcher_params` finds.
+params file beside it (``OUT/params.yaml`` for ``OUT/bag``), which :func:`launcher_params` finds
+(read it with ``load_run_config(path, launcher_file=True)``).
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, NamedTuple
+from typing import Any, Mapping
 
 import numpy as np
 import yaml
 
 from quad_msgs_py import codecs
-from quad_msgs_py.parameters import WILDCARD, flatten, load_params_file
 from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_TELEMETRY, DELTA_HAT, DIAGNOSTICS,
                                  MOTOR_CMD, MRAC_TELEMETRY, ODOM, REFERENCE, SIM_PARAMS, Topic)
 from quad_mrac.metrics import TimeSeries, run_metrics
-from quad_mrac.run_config import CONTROL_NODES, RunConfig
+from quad_mrac.run_config import RunConfig
 from quad_sim.bag_reader import BagError, BagReader
 
 PER_TICK = (ODOM, MOTOR_CMD, ACCEL_TRUE, ATTITUDE_TELEMETRY)  # one message every tick
@@ -160,15 +160,9 @@ def recorded_metrics(rec: RecordedRun, run: RunConfig) -> dict[str, Any]:
     return metrics
 
 
-class LauncherParams(NamedTuple):
-    path: Path  # the launcher's params file
-    tree: dict[str, Any]  # a params-file mapping of the five control nodes' parameters (YAML-ready)
-
-
-def launcher_params(bag: Path) -> LauncherParams | None:
+def launcher_params(bag: Path) -> Path | None:
     """The params file scripts/launch.py wrote beside ``bag`` (``OUT/params.yaml`` for ``OUT/bag``,
-    its ``recorder.bag`` naming this bag), reduced to what the five control nodes declare (the
-    launcher adds node-only values: status file, recorder); None if there is none."""
+    its ``recorder.bag`` naming this bag); None if there is none."""
     bag = Path(bag)
     directory = bag.parent if bag.is_file() else bag
     path = directory.parent / LAUNCHER_PARAMS
@@ -178,11 +172,4 @@ def launcher_params(bag: Path) -> LauncherParams | None:
         recorded_bag = yaml.safe_load(path.read_text())["recorder"]["ros__parameters"]["bag"]
     except (yaml.YAMLError, KeyError, TypeError):
         return None
-    if Path(str(recorded_bag)).name != directory.name:
-        return None
-    flat = load_params_file(path)
-    tree: dict[str, Any] = {WILDCARD: {"ros__parameters": flat.get(WILDCARD, {})}}
-    for node, cls in CONTROL_NODES.items():
-        declared = set(flatten(cls()))
-        tree[node] = {"ros__parameters": {k: v for k, v in flat.get(node, {}).items() if k in declared}}
-    return LauncherParams(path, tree)
+    return path if Path(str(recorded_bag)).name == directory.name else None

@@ -1,9 +1,11 @@
 """The offline lockstep: the node graph's kernels, called in the graph's order, without ROS.
 
-Tick k (docs/architecture.md): odometry of x_k -> reference r_k -> (position ticks) u_k and the
-attitude command -> torques -> motor command -> integrate [t_k, t_k+1). Every value crosses the same
-representation it has on the wire (attitudes through the quaternion), so the graph and this loop
-give the same numbers. The loop itself is one numba kernel that receives each role's step kernel
+Tick k (docs/architecture.md): odometry of x_k -> (position ticks) reference r_k, u_k and the
+attitude command -> torques -> motor command -> integrate [t_k, t_k+1). The trajectory is sampled on
+position ticks only, as the graph's trajectory generator publishes it: the logged reference of a
+tick is the one in force (held between position ticks, like u), the same series a bag gives. Every
+value crosses the same representation it has on the wire (attitudes through the quaternion), so
+the graph and this loop give the same numbers. The loop itself is one numba kernel that receives each role's step kernel
 and workspace (the objects the nodes use), so a tick costs no Python dispatch at all.
 """
 from __future__ import annotations
@@ -62,11 +64,11 @@ def lockstep(k0, k1, decimation, dt, trajectory, traj_c, position, pos_buf, pos_
     theta = view1(pos_buf, pos_lay, THETA)
     for k in range(k0, k1):
         t = k * dt
-        trajectory(t, traj_c, ref)
-        ref[S.REF_YAW] = yaw_through_quaternion(ref[S.REF_YAW])
         l_t[k, 0] = t
         l_state[k, :] = odom  # the odometry of x_k, before the step
         if k % decimation == 0:
+            trajectory(t, traj_c, ref)
+            ref[S.REF_YAW] = yaw_through_quaternion(ref[S.REF_YAW])
             position(odom, ref, pos_buf, pos_lay)
             convert_attitude(u, odom[S.YAW], ref[S.REF_YAW], conv_c, command)
         attitude(odom, command, att_buf, att_lay)

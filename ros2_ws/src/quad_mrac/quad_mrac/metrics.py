@@ -2,7 +2,8 @@
 
 The offline runner fills a :class:`TimeSeries` tick by tick; the bag analysis rebuilds the same
 series from the recorded topics (position-rate signals held between their ticks, as the attitude
-loop holds them). :func:`compute_metrics` is the only place a metric is defined.
+loop holds them; the reference is one of them in both). :func:`compute_metrics` is the only place a
+metric is defined: tracking errors are against the reference the controllers were given.
 """
 from __future__ import annotations
 
@@ -27,7 +28,7 @@ class TimeSeries:
     """One row per lockstep tick k (t_k = k / attitude_rate); the signals of that tick."""
     t: np.ndarray  # (n,) [s]
     state: np.ndarray  # (n, 12) measured state (odometry) at t_k
-    reference: np.ndarray  # (n, 10) trajectory generator output
+    reference: np.ndarray  # (n, 10) trajectory generator output in force at t_k (sampled on position ticks)
     u: np.ndarray  # (n, 3) position controller output of eq (11) in force at t_k [m/s^2]
     delta_hat: np.ndarray  # (n, 3) NN output (13) [m/s^2]; zeros without NN
     x_ref: np.ndarray  # (n, 6) reference-model state; zeros without one

@@ -10,7 +10,7 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Iterable
 
-from quad_msgs_py.parameters import ConfigError, ParameterError, from_flat, load_params_file, node_params
+from quad_msgs_py.parameters import ConfigError, ParameterError, flatten, from_flat, load_params_file, node_params
 from quad_mrac.attitude_controller_template import AttitudeControllerParams
 from quad_mrac.flatness import FlatnessParams
 from quad_mrac.position_controller_template import PositionControllerParams
@@ -66,12 +66,20 @@ class RunConfig:
 
 
 def load_run_config(path: str | Path, overrides: Iterable[str] = (),
-                    duration: float | None = None) -> RunConfig:
+                    duration: float | None = None, launcher_file: bool = False) -> RunConfig:
     """Parse and validate ``path`` plus ``--set NODE.PARAM=VALUE`` overrides (and ``--duration``).
 
-    Raises ConfigError / ParameterError with a one-line message naming what is wrong."""
+    ``launcher_file``: ``path`` is a params file scripts/launch.py wrote for a run. Besides the five
+    dataclasses' parameters it holds values of the nodes' own parameter classes (the simulator
+    node's status_file, ...), which the launcher validated with those classes; they are left out
+    here, as rcl leaves out the ``/**`` entries a node does not declare. Otherwise every parameter
+    of a node must be one of its dataclass's. Raises ConfigError / ParameterError with a one-line
+    message naming what is wrong."""
     overrides = list(overrides)
     tree = load_params_file(path)
+    if launcher_file:
+        tree = {node: {k: v for k, v in values.items() if k in set(flatten(CONTROL_NODES[node]()))}
+                if node in CONTROL_NODES else values for node, values in tree.items()}
     nodes = {name: from_flat(cls, node_params(tree, name, cls, NODE_NAMES, overrides), name)
              for name, cls in CONTROL_NODES.items()}
     if duration is not None:
