@@ -32,6 +32,7 @@ MAGIC = b"\x89MCAP0\r\n"
 _RECORD = struct.Struct("<BQ")  # opcode, body length
 _CHUNK = struct.Struct("<QQQI")  # start time, end time, uncompressed size, uncompressed crc
 _FOOTER_SIZE = 1 + 8 + 8 + 8 + 4
+_YAML_LOADER = getattr(yaml, "CSafeLoader", yaml.SafeLoader)  # libyaml's: 45 -> 5 ms for a 65 s bag's metadata
 _MESSAGE_HEADER = 2 + 4 + 8 + 8  # a Message body before its data: channel u16, sequence u32, log, publish time u64
 _PARSERS = {Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read, Opcode.METADATA: Metadata.read,
             Opcode.STATISTICS: Statistics.read, Opcode.CHUNK_INDEX: ChunkIndex.read,
@@ -146,7 +147,7 @@ def _find_mcap(path: Path) -> Path:
     listed = path / "metadata.yaml"
     if listed.is_file():
         try:
-            info = yaml.safe_load(listed.read_text())["rosbag2_bagfile_information"]
+            info = yaml.load(listed.read_text(), Loader=_YAML_LOADER)["rosbag2_bagfile_information"]
             candidate = path / info["relative_file_paths"][0]
         except (yaml.YAMLError, KeyError, IndexError, TypeError):
             raise BagError(f"{listed} is not a rosbag2 metadata file") from None
@@ -295,7 +296,7 @@ class BagReader:
 
     def _learn_rosbag2(self, record: Metadata) -> None:
         try:
-            self._rosbag2 = yaml.safe_load(record.metadata.get("serialized_metadata", "")) or {}
+            self._rosbag2 = yaml.load(record.metadata.get("serialized_metadata", ""), Loader=_YAML_LOADER) or {}
         except yaml.YAMLError:
             self._rosbag2 = {}
 
