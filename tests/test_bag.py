@@ -395,6 +395,36 @@ def test_damaged_chunk_in_a_complete_file_is_a_bag_error(bag, tmp_path):
         list(BagReader(tmp_path / "run").messages())
 
 
+def test_a_record_overrunning_its_chunk_is_damage_or_the_end_of_a_cut_bag(bag, tmp_path):
+    """The bulk index checks every record against its chunk: a chunk without CRC whose second
+    record claims more bytes than the chunk holds."""
+    src, written = bag
+    chunk = _chunks(src)[2]
+    if chunk.compression:
+        pytest.skip("the records of a compressed chunk cannot be edited in place")
+    data = bytearray((src / "run_0.mcap").read_bytes())
+    body = chunk.chunk_start_offset + 9
+    data[body + 24:body + 28] = bytes(4)  # uncompressed CRC 0: none, the records are taken as they are
+    records = body + 28 + 4 + 8  # after the empty compression name and the records' length
+    first_length = int.from_bytes(data[records + 1:records + 9], "little")
+    second = records + 9 + first_length
+    data[second + 1:second + 9] = (1 << 40).to_bytes(8, "little")
+    shutil.copytree(src, tmp_path / "run")
+    (tmp_path / "run" / "run_0.mcap").write_bytes(bytes(data))
+    reader = BagReader(tmp_path / "run")  # its summary says complete
+    with pytest.raises(BagError, match=f"is damaged: record cut short inside a chunk .* at byte {chunk.chunk_start_offset}"):
+        reader.stacked("/quad/odom")
+    _cut(tmp_path / "run", tmp_path / "cut", chunk.chunk_start_offset + chunk.chunk_length + 10)
+    cut = BagReader(tmp_path / "cut")  # no summary: read up to the bad chunk
+    assert cut.truncated and f"at byte {chunk.chunk_start_offset} " in cut.problem
+    before = max(c.message_end_time for c in _chunks(src)[:2])
+    expected = {t: [(log, pub) for log, pub, _ in v if log <= before] for t, v in written.items()}
+    got: dict[str, list] = {t: [] for t in TYPES}
+    for m in cut.messages():
+        got[m.topic].append((m.log_time, m.publish_time))
+    assert got == expected and cut.counts() == {t: len(v) for t, v in expected.items()}
+
+
 def test_writer_refuses_misuse(tmp_path):
     writer = BagWriter(tmp_path / "b")
     writer.add_topic("/clock", "rosgraph_msgs/msg/Clock")
