@@ -6,8 +6,10 @@ start handshake as the graph (the nodes are GraphNodes), and the same traffic: e
 /clock, /quad/odom, /quad/motor_cmd, /quad/attitude/telemetry, /quad/accel_true; on position ticks
 (k % (attitude_rate / position_rate) == 0) /quad/reference (one tick ahead), /quad/accel_cmd,
 /quad/mrac/delta_hat, /quad/mrac/telemetry, /quad/attitude_cmd. A callback only counts (messages
-arrive in order, so the count is the tick) and republishes fixed bytes with the tick's stamp (a
-recorder indexes by time; a ring stamped 0 throughout made the recorder three times slower):
+of one topic arrive in order, so the count is the tick; the attitude controller, the one node with
+two inputs, reads the tick of /quad/attitude_cmd from its stamp) and republishes fixed bytes with
+the tick's stamp (a recorder indexes by time; a ring stamped 0 throughout made the recorder three
+times slower):
 simulator: motor_cmd -> clock, odom, accel_true; trajectory_generator: clock -> reference;
 position_controller: odom -> accel_cmd, delta_hat, telemetry; flatness_converter: accel_cmd ->
 attitude_cmd; attitude_controller: attitude_cmd (position ticks) or odom (others) -> motor_cmd,
@@ -126,7 +128,8 @@ class RingNode(GraphNode):
         self._k += self.schedule.decimation
 
     def _on_attitude_cmd(self, data: bytes) -> None:
-        self._motor(self._k - 1)  # the attitude controller counted this tick's odometry already
+        # its tick from the stamp: between processes it may overtake the same tick's odometry
+        self._motor(self.schedule.tick(codecs.stamp_of(data)))
 
     def _motor(self, k: int) -> None:
         self._send(MOTOR_CMD, k)
