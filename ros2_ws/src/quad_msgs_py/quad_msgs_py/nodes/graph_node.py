@@ -289,8 +289,18 @@ class GraphNode(Node):
         self.finished = True
 
     def flush(self, timeout: float = 1.0) -> None:
-        """Before destruction: let the last messages reach their subscribers (at most ``timeout`` s)."""
+        """Before destruction: wait (at most ``timeout`` s in all) until every subscriber acknowledged
+        every message of this node: the handshake's, and those of every graph topic. A reader that
+        missed samples (a loaded recorder) gets them again only from a live writer, on its next
+        heartbeat; a node that exited at once left the recorder short of the run's last messages."""
+        deadline = time.monotonic() + timeout
         self.handshake.flush(timeout)
+        for pub in self.publishers_by_topic.values():
+            left = deadline - time.monotonic()
+            if left <= 0 or not pub.rclpy_publisher.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                self.get_logger().warning(f"exiting before every subscriber acknowledged {pub.topic} "
+                                          f"(waited {timeout:g} s)")
+                return
 
 
 def share_clock(nodes: Sequence[Node]) -> None:

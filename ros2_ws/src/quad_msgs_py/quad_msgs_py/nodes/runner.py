@@ -77,7 +77,13 @@ def spin_until_finished(executor, nodes: Sequence, stop: StopSignals, grace: flo
     return 128 + stop.received[0] if stop.received else 0
 
 
-def flush(nodes: Sequence, timeout: float = 1.0) -> None:
+FLUSH_TIMEOUT = 8.0
+"""How long [s] an ending node waits for its subscribers' acknowledgements: past FastDDS's 3 s
+heartbeat period (a lagging reader's repair comes with a heartbeat), within the recorder's 10 s
+drain and the launcher's 10 s grace."""
+
+
+def flush(nodes: Sequence, timeout: float = FLUSH_TIMEOUT) -> None:
     """Let every node's last messages reach their subscribers (nodes with a ``flush`` method)."""
     for node in nodes:
         if hasattr(node, "flush"):

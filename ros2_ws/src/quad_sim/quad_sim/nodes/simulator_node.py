@@ -35,7 +35,6 @@ from quad_msgs_py.topics import (ACCEL_TRUE, CLOCK, CONTROL_NODES, DIAGNOSTICS, 
 from quad_msgs_py.validation import Rejected, check_expected_stamp, check_message
 from quad_sim.simulator import DONE, RUNNING, Simulator, SimulatorParams
 from rclpy.clock import Clock
-from rclpy.duration import Duration
 
 EXIT_CODES = {codecs.RUN_DONE: 0, codecs.RUN_DIVERGED: 1, codecs.RUN_ABORTED: 3}
 
@@ -228,9 +227,6 @@ class SimulatorNode(GraphNode):
         self.end(codecs.RUN_ABORTED, f"interrupted by {reason}")
         self._finish()
 
-    def flush(self, timeout: float = 1.0) -> None:
-        super().flush(timeout)
-        self.diagnostics.rclpy_publisher.wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9)))
 
 
 NODE_CLASS = SimulatorNode
