@@ -5,7 +5,8 @@ For each layout (composed: one process; processes: one per node) and each loop-r
 sitting: the bare ring (scripts/launcher/bare_ring.py: the same hops and messages, no work), the
 graph on the article's scenario (scripts/launch.py, config/paper_T10.yaml, 65 s), the ring again;
 prints the graph's real-time factor, its tick rate against the ring's (the mean of the two ring
-runs), and each node's mean compute time per tick (decode, core maths, encode; without publishing).
+runs), each node's mean compute time per tick (decode, core maths, encode; without publishing), and
+the messages the recorder wrote against those the graph published (the loss per topic).
 The recorder is on unless --no-recorder. --dds adds ring runs under FastDDS variants (transports,
 publication mode) to show what they change.
 
@@ -110,16 +111,20 @@ def main(argv: list[str] | None = None) -> int:
                 rate = status["ticks"] / status["wall_s"]
                 ring_rate = (before + after) / 2
                 compute = {n: float(v["compute_mean_us"]) for n, v in status["nodes"].items()}
+                published = run["metrics"].get("published", {})
+                lost = run["metrics"].get("bag_missing", {})
                 row = {"layout": layout, "attitude_rate": attitude_rate, "position_rate": position_rate,
                        "recorder": recorder, "graph_rtf": status["rtf"], "graph_ticks_per_s": rate,
                        "ring_ticks_per_s": [before, after], "graph_over_ring": rate / ring_rate,
-                       "compute_mean_us": compute, "status": status["status"]}
+                       "compute_mean_us": compute, "status": status["status"],
+                       "published": sum(published.values()), "lost": lost}
                 rows.append(row)
                 print(f"{layout:9s} attitude {attitude_rate:.0f} Hz position {position_rate:.0f} Hz"
                       f"{' recorder' if recorder else ''}: graph {rate:7.0f} ticks/s (rtf {status['rtf']:.2f}x), "
                       f"bare ring {before:.0f} / {after:.0f} ticks/s, graph/ring {row['graph_over_ring']:.2f}; "
-                      "compute us/tick " + ", ".join(f"{n} {compute[n]:.1f}" for n in NODE_NAMES if n in compute),
-                      flush=True)
+                      "compute us/tick " + ", ".join(f"{n} {compute[n]:.1f}" for n in NODE_NAMES if n in compute)
+                      + (f"; recorded {row['published'] - sum(lost.values())} of {row['published']} messages"
+                         f" (lost: {lost or 'none'})" if recorder else ""), flush=True)
         dds = {}
         if args.dds:
             for layout in args.layouts:
