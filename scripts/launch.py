@@ -16,9 +16,10 @@ the recorder could not close (it was killed) is recovered from its complete chun
 Writes to DIR (--out; default: next to the bag, or runs/launch-<time>): params.yaml (what ran),
 status.json (the simulator's final status and every node's counts), metrics.json, logs/.
 With --check-offline the bag's signals are compared with the offline runner's on the same config
-(they must be identical: float64 survives CDR). Exit status: 0 when the run reached `done` (and,
-with --check-offline, matched); 1 when it diverged, aborted, a node died or it differed; 2 for an
-invalid configuration; 128 + N after signal N.
+(they must be identical: float64 survives CDR). Exit status: 0 when the run reached `done` with
+every published message in the bag (and, with --check-offline, matched); 1 when it diverged,
+aborted, a node died, the bag lacks messages or it differed; 2 for an invalid configuration;
+128 + N after signal N.
 """
 from __future__ import annotations
 
@@ -186,10 +187,13 @@ class Launch:
         print(f"[launch] {note}", file=sys.stderr)
         return note
 
-    def _bag_missing(self, published: dict[str, int]) -> dict[str, int]:
-        """Per topic, how many of the messages the nodes published the bag lacks (none: {})."""
+    def _bag_missing(self, setup, published: dict[str, int]) -> dict[str, int]:
+        """Per topic the recorder records (its include/exclude), how many of the messages the nodes
+        published the bag lacks (none: {})."""
         if self.bag is None or not self.bag.is_dir():
             return {}
+        (recorder,) = setup.nodes[RECORDER]
+        published = {t: n for t, n in published.items() if recorder.selects(t)}
         from quad_sim.bag_reader import BagError, BagReader
         try:
             counts = BagReader(self.bag).counts()
@@ -203,7 +207,7 @@ class Launch:
         metrics = run_metrics_from_status(setup.run, status, self.bag, died, self.stop_signal, self.args.check_offline)
         if bag_note:
             metrics["bag_note"] = bag_note
-        missing = self._bag_missing(metrics["published"])
+        missing = self._bag_missing(setup, metrics["published"])
         if missing:
             metrics["bag_missing"] = missing
             print(f"[launch] WARNING: the bag lacks messages that were published: {missing}", file=sys.stderr)
@@ -220,6 +224,8 @@ class Launch:
                   file=sys.stderr)
             if bad:
                 return EXIT_FAILED
+        if missing:  # the bag is the run's product: a lossy one is a failed run
+            return EXIT_FAILED
         return EXIT_OK if metrics["status"] == "done" and died is None else EXIT_FAILED
 
 

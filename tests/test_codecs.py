@@ -239,6 +239,23 @@ def test_start_waits_until_the_recorders_subscriptions_see_every_publisher():
     assert start_blockers({**reports, RECORDER: recorder}, CONTROL_NODES, graph, True, publishers) == []
 
 
+def test_start_waits_only_for_the_topics_the_recorder_records():
+    reports, graph = _ready_reports()
+    excluded = ("/quad/mrac/delta_hat", "/quad/mrac/telemetry")
+    graph = {t: subs + ([] if t in excluded else [RECORDER]) for t, subs in graph.items()}
+    for node in (SIMULATOR, *CONTROL_NODES):
+        reports[node] = {k: str(len(graph[k[4:]])) if k.startswith("pub.") else v for k, v in reports[node].items()}
+    recorded = [t.name for t in GRAPH_TOPICS if t.name not in excluded]
+    recorder = {f"matched.{t}": "1" for t in recorded}
+    assert start_blockers({**reports, RECORDER: recorder}, CONTROL_NODES, graph, True) == [
+        "recorder does not subscribe to /quad/mrac/delta_hat, /quad/mrac/telemetry"]
+    recorder["records"] = ",".join(recorded)
+    assert start_blockers({**reports, RECORDER: recorder}, CONTROL_NODES, graph, True) == []
+    recorder["records"] = ",".join(recorded[:-1] + ["/quad/mrac/telemetry"])
+    assert start_blockers({**reports, RECORDER: recorder}, CONTROL_NODES, graph, True) == [
+        "recorder does not subscribe to /quad/mrac/telemetry"]
+
+
 def test_final_counts_name_every_graph_topic():
     finals = {SIMULATOR: {"published./clock": "10", "published./quad/odom": "10", "published./diagnostics": "3"},
               "attitude_controller": final_values({"/quad/motor_cmd": 10, "/diagnostics": 2}, 10, 0.001, 0.0002)}

@@ -85,6 +85,17 @@ def test_short_run_records_every_message_and_equals_the_offline_runner(tmp_path,
     assert (out / "params.yaml").is_file()
 
 
+def test_topics_the_recorder_excludes_are_not_counted_as_lost(tmp_path):
+    out = tmp_path / "excluded"
+    res = launch("--composed", "--duration", "0.1", "--out", str(out), "--set", 'recorder.exclude=["/quad/mrac/*"]')
+    assert res.returncode == 0, res.stderr[-3000:]
+    m = metrics(out)
+    assert m["status"] == "done" and "bag_missing" not in m and "WARNING" not in res.stderr
+    counts = BagReader(out / "bag").counts()
+    assert m["published"]["/quad/mrac/telemetry"] == 100 and "/quad/mrac/telemetry" not in counts
+    assert counts["/quad/odom"] == 100
+
+
 MODES = [("position_controller.mode", m) for m in ("baseline", "case1", "case2", "pid", "pid_nn")] + \
         [("attitude_controller.mode", m) for m in ("mrac_nn", "pid")]
 

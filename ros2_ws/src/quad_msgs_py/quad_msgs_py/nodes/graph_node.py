@@ -66,15 +66,17 @@ def start_blockers(node: Node, handshake: "Handshake", expect_recorder: bool) ->
 class Handshake:
     """One node's part in the start/end handshake (see quad_msgs_py.nodes.handshake).
 
-    Reports ``ready`` values until the simulator says ``running``; on the simulator's ``end`` calls
+    Reports ``ready`` values (its endpoints' matching, plus ``ready_values``) until the simulator
+    says ``running``; on the simulator's ``end`` calls
     ``on_end(status)`` and answers ``final`` with ``final_values()`` (if given). ``reports`` holds the
     latest message of every node: name -> (phase, values)."""
 
     def __init__(self, node: Node, final_values: Callable[[], Mapping[str, Any]] | None = None,
                  on_end: Callable[[str], None] | None = None,
                  on_report: Callable[[str, str, dict[str, str]], None] | None = None,
-                 poll_period: float = 0.02) -> None:
+                 poll_period: float = 0.02, ready_values: Mapping[str, str] | None = None) -> None:
         self.node = node
+        self._ready_values = dict(ready_values or {})  # sent with every ``ready`` report
         self.reports: dict[str, tuple[str, dict[str, str]]] = {}
         self.running = False
         self.ended = False
@@ -93,7 +95,7 @@ class Handshake:
         counts = endpoint_counts(self.node)
         if counts != self._last:
             self._last = counts
-            self.send(hs.READY, counts)
+            self.send(hs.READY, {**counts, **self._ready_values})
 
     def stop_polling(self) -> None:
         self._timer.cancel()

@@ -10,7 +10,7 @@ simulator starts tick 0 only when :func:`start_blockers` finds nothing missing: 
 reported; each of their subscriptions sees every publisher the graph shows on its topic; each
 publisher is matched with every subscription the graph shows on its topic (so the recorder, the
 TimeSource /clock subscriptions and every downstream node get tick 0); and, if a recorder is
-expected, it reported too and subscribes to every graph topic. Matching is checked from both ends
+expected, it reported too and subscribes to every graph topic it records (``records``). Matching is checked from both ends
 because DDS discovery is not symmetric: a writer may already send to a reader that has not matched
 the writer yet, and that reader drops the samples (they come back only with a later heartbeat, if
 they are still in the writer's history). Then it sends phase ``running``.
@@ -29,6 +29,7 @@ from quad_msgs_py.topics import GRAPH_TOPICS, RECORDER
 
 READY, RUNNING, END, FINAL = "ready", "running", "end", "final"
 PUB, MATCHED, PUBLISHED = "pub.", "matched.", "published."
+RECORDS = "records"  # the recorder's ``ready`` key: the graph topics it records, comma-separated
 
 
 def start_blockers(reports: Mapping[str, Mapping[str, str]], expected: Iterable[str],
@@ -63,7 +64,9 @@ def start_blockers(reports: Mapping[str, Mapping[str, str]], expected: Iterable[
             blockers.append(f"{topic.publisher}: {topic.name} matched with {matched} of "
                             f"{len(subscriptions)} subscriptions ({', '.join(sorted(subscriptions))})")
     if expect_recorder:
-        absent = [t.name for t in GRAPH_TOPICS if RECORDER not in graph_subscriptions.get(t.name, [])]
+        records = reports.get(RECORDER, {}).get(RECORDS)  # its include/exclude (all until it reported)
+        wanted = [t.name for t in GRAPH_TOPICS] if records is None else [t for t in records.split(",") if t]
+        absent = [t for t in wanted if RECORDER not in graph_subscriptions.get(t, [])]
         if absent:
             blockers.append(f"{RECORDER} does not subscribe to {', '.join(absent)}")
     return blockers

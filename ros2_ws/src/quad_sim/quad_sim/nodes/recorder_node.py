@@ -33,10 +33,11 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 
 from quad_msgs_py.nodes.graph_node import Handshake  # noqa: E402
+from quad_msgs_py.nodes.handshake import RECORDS  # noqa: E402
 from quad_msgs_py.nodes.parameters import declare_parameters  # noqa: E402
 from quad_msgs_py.nodes.runner import run_node  # noqa: E402
 from quad_msgs_py.parameters import ConfigError, flatten  # noqa: E402
-from quad_msgs_py.topics import DIAGNOSTICS, RECORDER, message_class  # noqa: E402
+from quad_msgs_py.topics import DIAGNOSTICS, GRAPH_TOPICS, RECORDER, message_class  # noqa: E402
 from quad_sim.bag_reader import BagError  # noqa: E402
 from quad_sim.bag_writer import BagWriter  # noqa: E402
 from quad_sim.recorder_params import (RECORDER_QOS, FinalStatus, QosProfile, RecorderParams,  # noqa: E402
@@ -94,7 +95,8 @@ class RecorderNode(Node):
         self._poll_timer = self.create_timer(self.params.discovery_period, self.discover, clock=self._steady)
         self.discover()
         # reports its subscriptions' matching, so that tick 0 waits until they see every publisher
-        self.handshake = Handshake(self)
+        records = ",".join(t.name for t in GRAPH_TOPICS if self.params.selects(t.name))
+        self.handshake = Handshake(self, ready_values={RECORDS: records})
         self.get_logger().info(f"recording into {self.bag_path}")
 
     @property
