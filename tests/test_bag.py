@@ -395,13 +395,12 @@ def test_damaged_chunk_in_a_complete_file_is_a_bag_error(bag, tmp_path):
         list(BagReader(tmp_path / "run").messages())
 
 
-def test_a_record_overrunning_its_chunk_is_damage_or_the_end_of_a_cut_bag(bag, tmp_path):
+def test_a_record_overrunning_its_chunk_is_damage_or_the_end_of_a_cut_bag(tmp_path):
     """The bulk index checks every record against its chunk: a chunk without CRC whose second
-    record claims more bytes than the chunk holds."""
-    src, written = bag
+    record claims more bytes than the chunk holds (uncompressed: records edited in place)."""
+    src = tmp_path / "src" / "run"
+    written = write_bag(src)
     chunk = _chunks(src)[2]
-    if chunk.compression:
-        pytest.skip("the records of a compressed chunk cannot be edited in place")
     data = bytearray((src / "run_0.mcap").read_bytes())
     body = chunk.chunk_start_offset + 9
     data[body + 24:body + 28] = bytes(4)  # uncompressed CRC 0: none, the records are taken as they are
