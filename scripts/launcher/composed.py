@@ -44,8 +44,8 @@ def main() -> int:
         for node in nodes:
             executor.add_node(node)
         interrupted = spin_until_finished(executor, nodes, stop, grace=10.0)
-        flush(nodes)
         simulator = nodes[list(NODE_MODULES).index(SIMULATOR)]
+        flush(nodes, complete=not interrupted and simulator.run_completed)
         executor.shutdown()
         for node in nodes:
             node.destroy_node()

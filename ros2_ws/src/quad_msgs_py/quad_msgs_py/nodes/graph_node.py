@@ -118,7 +118,7 @@ class Handshake:
             if self._final_values is not None:
                 self.send(hs.FINAL, self._final_values())
 
-    def flush(self, timeout: float = 1.0) -> None:
+    def flush(self, timeout: float) -> None:
         """Wait (at most ``timeout`` s) until every subscriber acknowledged our handshake messages."""
         self._pub.wait_for_all_acked(Duration(nanoseconds=int(timeout * 1e9)))
 
@@ -281,8 +281,16 @@ class GraphNode(Node):
         return values
 
     # -- end
+    end_status = ""  # the run's status as the simulator ended it ("" until then)
+
+    @property
+    def run_completed(self) -> bool:
+        """Whether the run ended done or diverged: its bag should then hold every message."""
+        return self.end_status in (codecs.RUN_DONE, codecs.RUN_DIVERGED)
+
     def on_run_end(self, status: str) -> None:
         """The simulator ended the run (its final report follows): stop."""
+        self.end_status = status
         self.finished = True
 
     def interrupt(self, reason: str) -> None:
@@ -290,7 +298,7 @@ class GraphNode(Node):
         self.get_logger().info(f"stopping: {reason}")
         self.finished = True
 
-    def flush(self, timeout: float = 1.0) -> None:
+    def flush(self, timeout: float) -> None:
         """Before destruction: wait (at most ``timeout`` s in all) until every subscriber acknowledged
         every message of this node: the handshake's, and those of every graph topic. A reader that
         missed samples (a loaded recorder) gets them again only from a live writer, on its next

@@ -78,16 +78,22 @@ def spin_until_finished(executor, nodes: Sequence, stop: StopSignals, grace: flo
 
 
 FLUSH_TIMEOUT = 8.0
-"""How long [s] an ending node waits for its subscribers' acknowledgements: past FastDDS's 3 s
-heartbeat period (a lagging reader's repair comes with a heartbeat), within the recorder's 10 s
-drain and the launcher's 10 s grace."""
+"""How long [s] the nodes of a completed run (done, diverged) wait, in all, for their subscribers'
+acknowledgements: past FastDDS's 3 s heartbeat period (a lagging reader's repair comes with a
+heartbeat), within the recorder's 10 s drain and the launcher's 10 s grace."""
+STOPPED_FLUSH_TIMEOUT = 1.0
+"""The same for a run that did not complete (aborted, a stop signal): the graph is stopped when a
+node died, and a dead reader never acknowledges (waiting 8 s made every crash 8 s slower to
+exit, measured); its bag is incomplete anyway, and a live recorder answers within milliseconds."""
 
 
-def flush(nodes: Sequence, timeout: float = FLUSH_TIMEOUT) -> None:
-    """Let every node's last messages reach their subscribers (nodes with a ``flush`` method)."""
+def flush(nodes: Sequence, complete: bool) -> None:
+    """Let every node's last messages reach their subscribers (nodes with a ``flush`` method), at
+    most FLUSH_TIMEOUT in all if the run is ``complete`` (done, diverged), else STOPPED_FLUSH_TIMEOUT."""
+    deadline = time.monotonic() + (FLUSH_TIMEOUT if complete else STOPPED_FLUSH_TIMEOUT)
     for node in nodes:
         if hasattr(node, "flush"):
-            node.flush(timeout)
+            node.flush(max(0.0, deadline - time.monotonic()))
 
 
 def run_node(factory: Callable[[], object], name: str, args: list[str] | None = None) -> int:
@@ -103,7 +109,7 @@ def run_node(factory: Callable[[], object], name: str, args: list[str] | None = 
         executor = EventsExecutor()
         executor.add_node(node)
         interrupted = spin_until_finished(executor, [node], stop)
-        flush([node])
+        flush([node], complete=not interrupted and getattr(node, "run_completed", False))
         code = node.exit_code or interrupted
         executor.shutdown()
         node.destroy_node()

@@ -184,6 +184,7 @@ class SimulatorNode(GraphNode):
         self._wall_end = time.monotonic()
         self.phase = "ending"
         self.status, self.reason = status, reason
+        self.end_status = status
         self.handshake.stop_polling()
         self.handshake.send(hs.END, {"status": status, "reason": reason, "ticks": self.sim.k})
         self._end_deadline = time.monotonic() + self.node_params.final_timeout
