@@ -128,7 +128,7 @@ def child_environment(domain_id: int, log_dir: Path, extra: dict[str, str] | Non
     env.update(AMENT_PREFIX_PATH=sys.prefix, ROS_DISTRO="jazzy", ROS_DOMAIN_ID=str(domain_id),
                ROS_AUTOMATIC_DISCOVERY_RANGE=discovery.upper(), RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
                # synchronous publication: the writer delivers in the publishing thread; asynchronous
-               # (a FastDDS thread) made the bare ring 40 % slower here (scripts/bench_graph.py --dds)
+               # (a FastDDS thread) made the bare ring 23 % slower here (scripts/bench_graph.py --dds)
                RMW_FASTRTPS_PUBLICATION_MODE="SYNCHRONOUS",
                PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0", ROS_LOG_DIR=str(log_dir))
     env[LAUNCHER_PID] = str(os.getpid())  # children stop if this process disappears

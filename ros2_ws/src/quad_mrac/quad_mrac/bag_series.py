@@ -155,7 +155,8 @@ def recorded_metrics(rec: RecordedRun, run: RunConfig) -> dict[str, Any]:
     published = status.published if status is not None else {}
     metrics.update(bag=str(rec.bag), truncated=rec.truncated, bag_problem=rec.problem,
                    recorded=rec.recorded, published=published,
-                   lost={t: n - rec.recorded.get(t, 0) for t, n in published.items() if n != rec.recorded.get(t, 0)},
+                   # a topic without a channel was not selected for recording (recorder.exclude)
+                   lost={t: n - rec.recorded[t] for t, n in published.items() if t in rec.recorded and n > rec.recorded[t]},
                    **rec.extra)
     return metrics
 

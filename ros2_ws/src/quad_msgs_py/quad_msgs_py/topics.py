@@ -1,8 +1,8 @@
 """Topic names, message types, QoS profiles and the wiring of the node graph (imports no rclpy).
 
 The table below is the contract of ../../../../docs/architecture.md: which node publishes each topic
-and which nodes compute from it. The recorder subscribes to every topic of :data:`GRAPH_TOPICS` on
-top of that. QoS is plain data here (:class:`QosSpec`); ``quad_msgs_py.nodes`` turns it into rclpy
+and which nodes compute from it. The recorder subscribes to the topics of :data:`GRAPH_TOPICS` its
+include/exclude patterns select, on top of that. QoS is plain data here (:class:`QosSpec`); ``quad_msgs_py.nodes`` turns it into rclpy
 profiles and the bag writer copies it into ``offered_qos_profiles``.
 
 Besides the recorded topics, :data:`GRAPH_STATUS` carries the start/end handshake of the lockstep
@@ -81,13 +81,6 @@ GRAPH_TOPICS = (CLOCK, ODOM, REFERENCE, ACCEL_CMD, ATTITUDE_CMD, MOTOR_CMD, ACCE
 GRAPH_STATUS = Topic("/lockstep/status", "diagnostic_msgs/msg/DiagnosticStatus", "*", ("*",))
 """The handshake topic: every graph node publishes and subscribes. Outside ``/quad/``, so a
 recorder of ``/quad/*``, ``/clock`` and ``/diagnostics`` leaves it out."""
-
-TOPICS_BY_NAME = {t.name: t for t in GRAPH_TOPICS}
-
-
-def published_by(node: str) -> tuple[Topic, ...]:
-    """The recorded topics ``node`` publishes."""
-    return tuple(t for t in GRAPH_TOPICS if t.publisher == node)
 
 
 @cache

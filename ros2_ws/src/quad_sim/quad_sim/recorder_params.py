@@ -2,8 +2,9 @@
 for, how it writes the offered QoS into the bag, and how it reads the simulator's final status.
 
 QoS profiles here are plain values with rosbag2's policy names (``keep_last``, ``reliable``...);
-the recorder node turns them into ``rclpy.qos.QoSProfile``. Import :data:`PUBLISHER_QOS` for the
-graph's publishers and :data:`RECORDER_QOS` for a subscriber that must lose nothing.
+the recorder node turns them into ``rclpy.qos.QoSProfile``. :data:`PUBLISHER_QOS` is a profile a
+publisher of a recorded topic can offer (the graph's own use quad_msgs_py.topics.GRAPH_QOS, keep-last
+2000); :data:`RECORDER_QOS` is for a subscriber that must lose nothing.
 """
 from __future__ import annotations
 
@@ -47,7 +48,7 @@ class QosProfile:
                 "avoid_ros_namespace_conventions": self.avoid_ros_namespace_conventions}
 
 
-# What the graph's publishers offer: reliable, volatile, the last 100 messages kept until delivered
+# A publisher profile for recorded topics: reliable, volatile, the last 100 messages kept until delivered
 # (ours: 100 ms of a 1 kHz loop, so a subscriber that stalls briefly still gets every message).
 PUBLISHER_QOS = QosProfile(history="keep_last", depth=100, reliability="reliable", durability="volatile")
 # What the recorder asks for: reliable and keep-all, so nothing that reached it is ever dropped.

@@ -315,7 +315,7 @@ class GraphNode(Node):
 
 def share_clock(nodes: Sequence[Node]) -> None:
     """Nodes in one process: the simulator's (or the first node's) SimClock sets every node's clock
-    (any rclpy node: the recorder's too), and only nodes that compute from /clock keep a /clock
+    (any rclpy node on sim time), and only nodes that compute from /clock keep a /clock
     subscription, instead of one TimeSource subscription per node."""
     graph = [n for n in nodes if isinstance(n, GraphNode)]
     leader = next((n for n in graph if not n.READS_CLOCK), graph[0])
