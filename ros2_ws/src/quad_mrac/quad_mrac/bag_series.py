@@ -156,7 +156,8 @@ def recorded_metrics(rec: RecordedRun, run: RunConfig) -> dict[str, Any]:
     metrics.update(bag=str(rec.bag), truncated=rec.truncated, bag_problem=rec.problem,
                    recorded=rec.recorded, published=published,
                    # a topic without a channel was not selected for recording (recorder.exclude)
-                   lost={t: n - rec.recorded[t] for t, n in published.items() if t in rec.recorded and n > rec.recorded[t]},
+                   lost={t: n - rec.recorded[t] for t, n in published.items()
+                         if t in rec.recorded and n > rec.recorded[t]},
                    **rec.extra)
     return metrics
 

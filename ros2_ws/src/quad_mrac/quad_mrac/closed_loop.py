@@ -5,8 +5,9 @@ attitude command -> torques -> motor command -> integrate [t_k, t_k+1). The traj
 position ticks only, as the graph's trajectory generator publishes it: the logged reference of a
 tick is the one in force (held between position ticks, like u), the same series a bag gives. Every
 value crosses the same representation it has on the wire (attitudes through the quaternion), so
-the graph and this loop give the same numbers. The loop itself is one numba kernel that receives each role's step kernel
-and workspace (the objects the nodes use), so a tick costs no Python dispatch at all.
+the graph and this loop give the same numbers. The loop itself is one numba kernel that receives
+each role's step kernel and workspace (the objects the nodes use), so a tick costs no Python
+dispatch at all.
 """
 from __future__ import annotations
 

@@ -2,8 +2,9 @@
 
 The table below is the contract of ../../../../docs/architecture.md: which node publishes each topic
 and which nodes compute from it. The recorder subscribes to the topics of :data:`GRAPH_TOPICS` its
-include/exclude patterns select, on top of that. QoS is plain data here (:class:`QosSpec`); ``quad_msgs_py.nodes`` turns it into rclpy
-profiles and the bag writer copies it into ``offered_qos_profiles``.
+include/exclude patterns select, on top of that. QoS is plain data here (:class:`QosSpec`);
+``quad_msgs_py.nodes`` turns it into rclpy profiles and the bag writer copies it into
+``offered_qos_profiles``.
 
 Besides the recorded topics, :data:`GRAPH_STATUS` carries the start/end handshake of the lockstep
 (quad_msgs_py.nodes.handshake): it is bookkeeping, never recorded and not counted.

@@ -67,9 +67,9 @@ class Handshake:
     """One node's part in the start/end handshake (see quad_msgs_py.nodes.handshake).
 
     Reports ``ready`` values (its endpoints' matching, plus ``ready_values``) until the simulator
-    says ``running``; on the simulator's ``end`` calls
-    ``on_end(status)`` and answers ``final`` with ``final_values()`` (if given). ``reports`` holds the
-    latest message of every node: name -> (phase, values)."""
+    says ``running``; on the simulator's ``end`` calls ``on_end(status)`` and answers ``final`` with
+    ``final_values()`` (if given). ``reports`` holds the latest message of every node: name ->
+    (phase, values)."""
 
     def __init__(self, node: Node, final_values: Callable[[], Mapping[str, Any]] | None = None,
                  on_end: Callable[[str], None] | None = None,

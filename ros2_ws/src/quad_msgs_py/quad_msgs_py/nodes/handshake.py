@@ -10,10 +10,10 @@ simulator starts tick 0 only when :func:`start_blockers` finds nothing missing: 
 reported; each of their subscriptions sees every publisher the graph shows on its topic; each
 publisher is matched with every subscription the graph shows on its topic (so the recorder, the
 TimeSource /clock subscriptions and every downstream node get tick 0); and, if a recorder is
-expected, it reported too and subscribes to every graph topic it records (``records``). Matching is checked from both ends
-because DDS discovery is not symmetric: a writer may already send to a reader that has not matched
-the writer yet, and that reader drops the samples (they come back only with a later heartbeat, if
-they are still in the writer's history). Then it sends phase ``running``.
+expected, it reported too and subscribes to every graph topic it records (``records``). Matching
+is checked from both ends because DDS discovery is not symmetric: a writer may already send to a
+reader that has not matched the writer yet, and that reader drops the samples (they come back only
+with a later heartbeat, if they are still in the writer's history). Then it sends ``running``.
 
 End. At t_end (or on divergence or abort) the simulator sends phase ``end`` with ``status``; every
 node answers phase ``final`` with its counts ``published.<topic>`` and its compute statistics

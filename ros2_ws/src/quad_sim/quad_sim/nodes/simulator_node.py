@@ -164,12 +164,9 @@ class SimulatorNode(GraphNode):
         if self.phase != "running":
             return
         run = self.run_status({})
-        self._publish_diagnostics(codecs.encode_run_status(run, self.stamp))
+        self.diagnostics.publish(codecs.encode_run_status(run, self.stamp))
         print(f"[simulator] progress t={run.t:.3f} t_end={self.sim.n_ticks * self.sim.tick_dt:.3f} "
               f"ticks={run.ticks} n_ticks={self.sim.n_ticks} rtf={run.rtf:.3f}", file=sys.stderr, flush=True)
-
-    def _publish_diagnostics(self, msg: Any) -> None:
-        self.diagnostics.publish(msg)
 
     def _on_diagnostics(self, msg: Any) -> None:
         for status in msg.status:
@@ -211,7 +208,7 @@ class SimulatorNode(GraphNode):
             self.reason += f" (no final counts from {', '.join(missing)})"
         run = self.run_status(published)
         nodes = [codecs.new_status(name, hs.FINAL, values) for name, values in sorted(finals.items())]
-        self._publish_diagnostics(codecs.encode_run_status(run, self.stamp, nodes))
+        self.diagnostics.publish(codecs.encode_run_status(run, self.stamp, nodes))
         if self.node_params.status_file:
             doc = {"status": run.status, "reason": run.reason, "ticks": run.ticks, "t": run.t,
                    "wall_s": run.wall_s, "rtf": run.rtf, "published": published,
@@ -227,7 +224,6 @@ class SimulatorNode(GraphNode):
     def interrupt(self, reason: str) -> None:
         self.end(codecs.RUN_ABORTED, f"interrupted by {reason}")
         self._finish()
-
 
 
 NODE_CLASS = SimulatorNode
