@@ -28,7 +28,7 @@ from quad_msgs_py import codecs
 from quad_msgs_py.run_status import DONE, RunStatus
 from quad_msgs_py.lockstep import handshake as hs
 from quad_msgs_py.lockstep.graph_node import endpoint_counts, rclpy_qos
-from quad_msgs_py.run_token import RUN_TOKEN_ENV, RunToken, new_token
+from quad_msgs_py.run_token import RUN_NONCE_FILE, RUN_TOKEN_ENV, RunToken, new_token
 from quad_msgs_py.validation import CHECKS
 from quad_msgs_py.topics import (ACCEL_CMD, CLOCK, CONTROL_NODES, DIAGNOSTICS, GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS,
                                  HANDSHAKE_QOS, ODOM, SIMULATOR, message_class)
@@ -123,19 +123,24 @@ class Foreign:
 
 
 class Probe:
-    """A participant of the caller's own (it has the run's token): the run is launched with
-    ``simulator.expect_nodes=[probe]``, so tick 0 waits for its signed ``ready``."""
+    """A participant of the caller's own (it has the run's token, and reads the run's nonce from
+    ``out``): the run is launched with ``simulator.expect_nodes=[probe]``, so tick 0 waits for its
+    signed ``ready``."""
 
-    def __init__(self, domain: int, token: str) -> None:
+    def __init__(self, domain: int, token: str, out: Path) -> None:
         self.ctx = Context()
         rclpy.init(context=self.ctx, domain_id=domain)
         self.node = Node(PROBE, context=self.ctx)
         self.pub = self.node.create_publisher(message_class(GRAPH_STATUS.type), GRAPH_STATUS.name,
                                               rclpy_qos(HANDSHAKE_QOS))
-        self.token = RunToken(token)
+        self.key, self.out = token, out
+        self.token: RunToken | None = None
         self.sent = False
 
     def ready(self) -> None:
+        """Once the launcher wrote the run's nonce (it does before it starts any node)."""
+        if self.token is None:
+            self.token = RunToken(self.key, (self.out / RUN_NONCE_FILE).read_text().strip())
         self.pub.publish(self.token.sign(codecs.new_status(PROBE, hs.READY, {})))
         self.sent = True
 
@@ -149,7 +154,7 @@ def run_beside(foreign: Foreign, out: Path, *args: str) -> Run:
     leased the domain), held at tick 0 until ``foreign`` matched the graph (:class:`Probe`); spin
     ``foreign`` until the run ends, then close it. Returns the finished run."""
     token = new_token()
-    probe = Probe(foreign.domain, token)
+    probe = Probe(foreign.domain, token, out)
     env = dict(os.environ, QUAD_MRAC_DOMAIN_LOCKS=str(out.parent / f"{out.name}-locks"), **{RUN_TOKEN_ENV: token})
     run = Run(out, *args, "--domain-id", str(foreign.domain), "--set", f"simulator.expect_nodes=[{PROBE}]",
               "--set", f"simulator.discovery_timeout={DISCOVERY_GUARD}", env=env)

@@ -56,7 +56,7 @@ from quad_run.launcher.run_metrics import run_metrics_from_status  # noqa: E402
 from quad_run.launcher.shm import ShmLedger  # noqa: E402
 from quad_run.launcher.supervisor import Child, Progress, stop_all  # noqa: E402
 from quad_msgs_py.parameters import ConfigError, ParameterError, parse_set_at  # noqa: E402
-from quad_msgs_py.run_token import RUN_TOKEN_ENV  # noqa: E402
+from quad_msgs_py.run_token import RUN_NONCE_ENV, RUN_NONCE_FILE, RUN_TOKEN_ENV  # noqa: E402
 from quad_msgs_py.run_status import (ABORTED, DONE, EXIT_CONFIG, EXIT_DISK_FULL, EXIT_FAILED, EXIT_OK,  # noqa: E402
                                       EXIT_STATUSES, disk_full)
 from quad_msgs_py.topics import RECORDER, SIMULATOR  # noqa: E402
@@ -198,10 +198,11 @@ class Launch:
                   + (f"namespace {args.namespace}, " if args.namespace else "")
                   + f"output {out}" + (f", bag {self.bag}" if self.bag else ", no bag"), file=sys.stderr)
             token_file = self._write_token(env[RUN_TOKEN_ENV]) if self.externals else None
+            (out / RUN_NONCE_FILE).write_text(env[RUN_NONCE_ENV] + "\n")  # not secret: every signed message carries it
             for name in self.externals:
                 print(f"[launch] waiting up to {self.discovery_timeout:g} s for external node '{name}': "
                       f"start it with ROS_DOMAIN_ID={lease.id} ROS_AUTOMATIC_DISCOVERY_RANGE={args.discovery.upper()} "
-                      f"{RUN_TOKEN_ENV}=$(cat {token_file}) and "
+                      f"{RUN_TOKEN_ENV}=$(cat {token_file}) {RUN_NONCE_ENV}={env[RUN_NONCE_ENV]} and "
                       f"{' '.join(ros_args(params_file, name, namespace=args.namespace))}", file=sys.stderr)
             if args.composed:
                 self._start("graph", composed_command(params_file, self.bag is not None, args.namespace,

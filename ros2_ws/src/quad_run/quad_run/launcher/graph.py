@@ -23,7 +23,7 @@ from quad_msgs_py.lockstep.runner import LAUNCHER_PID
 from quad_msgs_py.parameters import (ConfigError, ParameterSchedule, ScheduledChange, WILDCARD, load_params_file,
                                      node_instances, params_tree, parse_entry, parse_override, split_shared)
 from quad_msgs_py.rates import LockstepRates
-from quad_msgs_py.run_token import RUN_TOKEN_ENV, new_token
+from quad_msgs_py.run_token import RUN_NONCE_ENV, RUN_TOKEN_ENV, new_nonce, new_token
 from quad_msgs_py.topics import (ATTITUDE_CONTROLLER, FLATNESS_CONVERTER, POSITION_CONTROLLER, RECORDER, SIMULATOR,
                                  TRAJECTORY_GENERATOR)
 from quad_run.run_config import RunConfig, config_source, one_rate_set
@@ -162,6 +162,7 @@ def child_environment(domain_id: int, log_dir: Path, extra: dict[str, str] | Non
                PYTHONUNBUFFERED="1", RCUTILS_COLORIZED_OUTPUT="0", ROS_LOG_DIR=str(log_dir))
     env[LAUNCHER_PID] = str(os.getpid())  # children stop if this process disappears
     env[RUN_TOKEN_ENV] = os.environ.get(RUN_TOKEN_ENV) or new_token()  # the user's, for nodes started by hand
+    env[RUN_NONCE_ENV] = new_nonce()  # every run its own, so no message of another run verifies
     env.update(extra or {})
     return env
 
