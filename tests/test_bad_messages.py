@@ -24,7 +24,8 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
 from rclpy.task import Future  # noqa: E402
 
-from quad_run.faults import Run, bag_messages, differences_beside_foreign  # noqa: E402
+from quad_run.faults import Run, bag_differences, bag_messages  # noqa: E402
+from quad_bag.recorder_params import event_order  # noqa: E402
 from quad_run.intruders import FOREIGN_TOPIC, Foreign, intruder_case, run_beside  # noqa: E402
 from quad_run.launcher.domain import DomainLease  # noqa: E402
 from quad_msgs_py import codecs  # noqa: E402
@@ -33,9 +34,9 @@ from quad_msgs_py.lockstep.graph_node import rclpy_qos  # noqa: E402
 from quad_msgs_py.lockstep.ticks import TickInputs, TickSchedule, on_position_ticks  # noqa: E402
 from quad_msgs_py.rates import LockstepRates  # noqa: E402
 from quad_msgs_py.run_status import RunStatus  # noqa: E402
-from quad_msgs_py.topics import (ACCEL_CMD, ATTITUDE_CMD, CLOCK, CONTROL_NODES, DIAGNOSTICS, GRAPH_QOS,  # noqa: E402
-                                 GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS, HISTORY_DEPTH, MOTOR_CMD, ODOM, REFERENCE,
-                                 SIMULATOR, message_class)
+from quad_msgs_py.topics import (ACCEL_CMD, ATTITUDE_CMD, CLOCK, CONTROL_NODES, DIAGNOSTICS, FOREIGN_PREFIX,  # noqa: E402
+                                 GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS, HISTORY_DEPTH, MOTOR_CMD, ODOM,
+                                 PARAMETER_EVENTS, RECORDER, REFERENCE, SIMULATOR, message_class)
 from quad_msgs_py.validation import CHECKS, Rejected, check_expected_stamp, check_message, check_stamp  # noqa: E402
 from quad_bag.reader import BagReader  # noqa: E402
 from quad_sim.nodes.simulator_node import SimulatorNode  # noqa: E402
@@ -379,10 +380,11 @@ CASES = [
     ("motor-nan", MOTOR_CMD.name, "simulator", "is nan"),
     ("motor-stale", MOTOR_CMD.name, "simulator", "stale"),
     ("motor-future", MOTOR_CMD.name, "simulator", "future"),
-    ("clock-stale", CLOCK.name, "trajectory_generator", "stale"),
-    ("clock-duplicate", CLOCK.name, "trajectory_generator", "duplicate|stale"),
-    ("clock-future", CLOCK.name, "trajectory_generator", "future"),
-    ("clock-truncated", CLOCK.name, "trajectory_generator", "bytes, expected"),
+    # no node reads /clock: the recorder keeps a stranger's apart (quad_bag.screen)
+    ("clock-stale", CLOCK.name, RECORDER, ""),
+    ("clock-duplicate", CLOCK.name, RECORDER, ""),
+    ("clock-future", CLOCK.name, RECORDER, ""),
+    ("clock-truncated", CLOCK.name, RECORDER, ""),
 ]
 FUTURE = 10**6  # ticks ahead: past the end of the run
 
@@ -512,11 +514,20 @@ def test_the_intruded_run_goes_on_and_its_own_messages_equal_the_clean_run(intru
     assert all(n >= 1 for n in sent.values()), sent
     assert m["rejected"] > 0 and m["intrusions"] == 0  # counted (the run was told to tolerate them)
     assert all(n >= 1 for n in sent.values()), sent
-    last = (m["ticks"] - 1) * MS
     ours, reference = bag_messages(run.out / "bag"), bag_messages(clean.out / "bag")
-    assert differences_beside_foreign(ours, reference, last + MS) == []  # nothing foreign reached any node's output or the plant
+    kept_apart = {t for t in ours if t.startswith(FOREIGN_PREFIX + "/")}
+    assert kept_apart >= {FOREIGN_PREFIX + t for _, t, _, _ in CASES}  # a stranger's message of every case
+    # every graph topic of the bag is the clean run's, message for message: nothing foreign reached a
+    # node's output or the plant, and nothing foreign is recorded as the graph's
+    # (/quad/parameter_events but the simulator's: its own differs, told to wait for the probe)
+    own = {t: v for t, v in ours.items() if t not in kept_apart}
+    simulator_s = [i for i, e in enumerate(own[PARAMETER_EVENTS.name]) if event_order(e)[1] == b"/simulator\0"]
+    for messages in (own, reference):
+        messages[PARAMETER_EVENTS.name] = [e for e in messages[PARAMETER_EVENTS.name] if event_order(e)[1] != b"/simulator\0"]
+    assert simulator_s == [3] and bag_differences(own, reference) == []
+    assert m["foreign"] == {t[len(FOREIGN_PREFIX):]: len(ours[t]) for t in kept_apart}
     finals = json.loads((run.out / "status.json").read_text())["nodes"]
-    for node in {node for _, _, node, _ in CASES}:  # each node counts its rejections
+    for node in {node for _, _, node, _ in CASES} - {RECORDER}:  # each node counts its rejections
         assert int(finals[node]["rejected"]) > 0
 
 
@@ -524,6 +535,9 @@ def test_the_intruded_run_goes_on_and_its_own_messages_equal_the_clean_run(intru
 def test_each_bad_message_is_rejected_with_a_warning_that_says_why(intruded, case, topic, node, words):
     run, _, sent = intruded
     assert sent[case] >= 1
+    if node == RECORDER:  # kept apart in the bag, not rejected by a node
+        assert run.metrics()["foreign"].get(topic, 0) >= sent[case]
+        return
     found = [reason for name, t, reason in rejections(run) if name == node and t == topic and re.search(words, reason)]
     assert found, f"{node} reported no rejection of {topic} with '{words}'"
 
@@ -535,10 +549,10 @@ def test_a_strangers_handshake_and_status_messages_change_nothing_but_are_report
     status = json.loads((run / "status.json").read_text())
     assert r["status"] == "done" and r["ticks"] == 500 and not r["bag_missing"], r
     counts = BagReader(run / "bag").counts()
-    assert status["published"]["/quad/odom"] == 500  # the true counts, all recorded (with the stranger's pings):
-    assert 500 <= r["recorded_odom"] <= 500 + r["pings"]
+    assert status["published"]["/quad/odom"] == 500 == r["recorded_odom"]  # the true counts, all recorded
+    assert r["foreign"]["/quad/odom"] == r["pings"] and r["foreign"]["/diagnostics"] == 1  # its pings, its status
     assert status["published"]["/quad/accel_cmd"] == counts["/quad/accel_cmd"] > 10  # not the forged 10
-    assert r["intrusions"] >= 7 and 0 < r["rejected"] <= 3 * r["pings"]  # its pings only (3 odometry readers)
+    assert r["intrusions"] >= 7 and 0 < r["rejected"] <= 4 * r["pings"]  # its pings only (4 odometry readers)
     assert r["exit_code"] == 1  # a run that saw strangers fails unless --tolerate-rejected
     reports = [s for msg in BagReader(run / "bag").decoded([DIAGNOSTICS.name]) for s in msg.message.status
                if s.name.endswith("/intrusions")]
@@ -558,7 +572,9 @@ def test_a_strangers_input_for_a_tick_ahead_aborts_the_run_naming_topic_tick_and
 def test_a_burst_of_future_clocks_costs_the_graph_nothing_and_a_foreign_topic_stays_out_of_the_bag(tmp_path):
     burst = intruder_case("clock-burst", tmp_path / "burst")
     assert burst["status"] == "done" and burst["ticks"] == 500 and not burst["bag_missing"], burst
-    assert burst["rejected"] >= burst["sent"] and burst["exit_code"] == 1  # every node rejected them, counted
+    # no node reads /clock; the recorder kept every one apart, counted: the run is flagged
+    assert burst["rejected"] <= 4 * burst["pings"] and burst["exit_code"] == 1  # its pings only
+    assert burst["foreign"] == {CLOCK.name: burst["sent"], ODOM.name: burst["pings"]}
     typo = intruder_case("foreign-topic", tmp_path / "typo")
     assert typo["sent"] > 0 and typo["status"] == "done" and not typo["foreign_topic_in_bag"], typo
 

@@ -294,3 +294,22 @@ def test_path_markers_are_the_marker_array_rclpy_would_serialize():
     assert deserialize_message(data, MarkerArray) == deserialize_message(reference_bytes, MarkerArray)
     assert len(data) == len(reference_bytes) + (-len(reference_bytes) % 4)  # padded to 4 bytes, as DDS pads it
     assert codecs.stamp_of(data, PATH_MARKERS.stamp_at) == 3_000_000_007  # where the recorder finds its sim time
+
+
+def test_a_parameter_event_is_the_cdr_an_independent_serializer_writes_with_zeroed_padding():
+    """quad_msgs_py.codecs.encode_parameter_event against rosbags' own serializer of the same
+    message (every ParameterValue type), and read back by rclpy."""
+    from rcl_interfaces.msg import ParameterEvent
+    from rclpy.serialization import deserialize_message
+    from rosbags.typesys import Stores, get_typestore
+    store = get_typestore(Stores.ROS2_JAZZY)
+    params = [("a", 3, 1.5), ("s", 9, ["x", "yy"]), ("b", 1, True), ("i", 2, -3), ("t", 4, "abc"),
+              ("d", 8, [1.0, 2.0]), ("ia", 7, [1, 2]), ("ba", 6, [True, False]), ("by", 5, [7])]
+    data = codecs.encode_parameter_event(1_500_000_001, "/node", params, params[:2])
+    msg = store.deserialize_cdr(data, "rcl_interfaces/msg/ParameterEvent")
+    assert store.serialize_cdr(msg, "rcl_interfaces/msg/ParameterEvent") == data
+    assert (msg.stamp.sec, msg.stamp.nanosec, msg.node) == (1, 500_000_001, "/node")
+    assert [(p.name, p.value.type) for p in msg.new_parameters] == [(n, k) for n, k, _ in params]
+    ours = deserialize_message(data, ParameterEvent)
+    assert ours.new_parameters[1].value.string_array_value == ["x", "yy"] and ours.changed_parameters[0].value.double_value == 1.5
+    assert ours.new_parameters[3].value.integer_value == -3 and not ours.deleted_parameters

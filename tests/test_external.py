@@ -24,13 +24,14 @@ EXAMPLE = ROOT / "examples" / "pd_position_controller"
 TRUE_MASS = 1.2 * 0.063
 WAITING = re.compile(r"\[launch\] waiting up to \S+ s for external node '(?P<node>\w+)': start it with "
                      r"ROS_DOMAIN_ID=(?P<domain>\d+) ROS_AUTOMATIC_DISCOVERY_RANGE=(?P<range>\w+) "
-                     r"QUAD_MRAC_RUN_TOKEN=\$\(cat (?P<token_file>\S+)\) and (?P<args>.*)$")
+                     r"QUAD_MRAC_RUN_TOKEN=\$\(cat (?P<token_file>\S+)\) QUAD_MRAC_RUN_NONCE=(?P<nonce>[0-9a-f]+) "
+                     r"and (?P<args>.*)$")
 
 from quad_msgs_py.topics import graph_name, in_namespace  # noqa: E402
 from quad_run.launcher.domain import DOMAIN_RANGE, DomainLease  # noqa: E402
 from quad_run.launcher.graph import check_namespace  # noqa: E402
 from quad_msgs_py.parameters import ConfigError  # noqa: E402
-from quad_msgs_py.run_token import RUN_TOKEN_ENV  # noqa: E402
+from quad_msgs_py.run_token import RUN_NONCE_ENV, RUN_TOKEN_ENV  # noqa: E402
 
 
 class Launcher:
@@ -68,10 +69,11 @@ class Launcher:
 
 
 def run_token(waiting: re.Match) -> dict[str, str]:
-    """The run token the launcher drew, from the file its line names (only its owner may read it)."""
+    """The run token the launcher drew, from the file its line names (only its owner may read it),
+    and the run's nonce, from its line."""
     token_file = Path(waiting["token_file"])
     assert token_file.stat().st_mode & 0o777 == 0o600
-    return {RUN_TOKEN_ENV: token_file.read_text().strip()}
+    return {RUN_TOKEN_ENV: token_file.read_text().strip(), RUN_NONCE_ENV: waiting["nonce"]}
 
 
 def start_example(waiting: re.Match) -> subprocess.Popen:
@@ -181,12 +183,12 @@ def test_two_graphs_in_their_own_namespaces_share_one_domain_and_each_equals_the
         assert m["ticks"] == 500 and m["position_mode"] == ("pid" if ns == "/uav1" else "case1")
         assert set(m["offline_difference"].values()) == {0.0}
         assert m["published"]["/quad/odom"] == 500  # its own graph's messages only, none of the other's
-    # /parameter_events is one topic for the domain (rclpy's absolute name): /uav1's bag holds its change
+    # /uav1's bag holds its own graph's parameter record, under the graph's names
     with AnyReader([tmp_path / "uav1" / "bag"]) as reader:
         changes = [(msg.node, p.name, p.value.double_value) for con, _, raw in reader.messages()
-                   if con.topic == "/parameter_events"
+                   if con.topic == "/quad/parameter_events"
                    for msg in [reader.deserialize(raw, con.msgtype)] for p in msg.changed_parameters]
-    assert ("/uav1/position_controller", "pid.kp_z", 2.0) in changes
+    assert changes == [("/position_controller", "pid.kp_z", 2.0)]
 
 
 def test_graph_topics_move_under_a_namespace_and_back():

@@ -401,7 +401,7 @@ def test_a_run_whose_simulator_reported_nothing_counts_the_ticks_its_bag_holds(t
 def test_scheduled_parameter_changes_fly_the_same_retuned_run_as_the_offline_runner(tmp_path, layout):
     """--set-at: each node applies its change at the tick the offline runner applies it; the graph
     equals the offline run with the same schedule bit for bit, differs from the run without it,
-    and the bag records each change on /parameter_events, stamped with its tick's sim time."""
+    and the bag records each change on /quad/parameter_events, stamped with its tick's sim time."""
     import numpy as np
     from rosbags.highlevel import AnyReader
 
@@ -436,10 +436,65 @@ def test_scheduled_parameter_changes_fly_the_same_retuned_run_as_the_offline_run
     assert np.array_equal(graph.u, retuned.u) and np.array_equal(graph.state, retuned.state)
     seen = []
     with AnyReader([out / "bag"]) as reader:
-        events = [c for c in reader.connections if c.topic == "/parameter_events"]
+        events = [c for c in reader.connections if c.topic == "/quad/parameter_events"]
         for con, _, raw in reader.messages(connections=events):
             msg = reader.deserialize(raw, con.msgtype)
             seen += [(msg.node, p.name, p.value.double_value, msg.stamp.sec * 10**9 + msg.stamp.nanosec)
                      for p in msg.changed_parameters]
     assert sorted(seen) == [("/attitude_controller", "mrac.reference_model.omega_n", 20.0, 100_000_000),
                             ("/position_controller", "nn.gamma_w", 3.0, 151_000_000)]
+
+
+@pytest.mark.parametrize("layout", ["composed", "processes"])
+def test_a_live_change_from_a_client_is_recorded_at_its_tick_and_flies_again_offline_bit_for_bit(tmp_path, layout, ctx):
+    """A client's /set_parameters while the graph runs: the bag's /quad/parameter_events holds it,
+    stamped and logged at the tick it took effect; --check-offline flies the bag's changes and is
+    identical; scripts/simulate.py --changes-from BAG flies the same series."""
+    import numpy as np
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node as RclpyNode
+    from rclpy.parameter import Parameter as RclpyParameter
+
+    from quad_run.analysis.bag_series import changes_from_bag
+    from quad_run.faults import Run
+    from quad_run.intruders import PROBE, Probe
+    from quad_msgs_py.run_token import RUN_TOKEN_ENV, new_token
+    domain, token, duration = int(os.environ["ROS_DOMAIN_ID"]), new_token(), 20.0  # the ctx fixture's domain
+    out = tmp_path / layout
+    probe = Probe(domain, token, out)  # tick 0 waits for it, and it for the client to see the service
+    run = Run(out, "--duration", str(duration), "--domain-id", str(domain), "--check-offline",
+              "--set", "simulator.progress_period=0.05", "--set", f"simulator.expect_nodes=[{PROBE}]",
+              *(["--composed"] if layout == "composed" else []),
+              env={**os.environ, "QUAD_MRAC_DOMAIN_LOCKS": str(tmp_path / "locks"), RUN_TOKEN_ENV: token})
+    client_node = RclpyNode("live_client", context=ctx)
+    try:
+        client = client_node.create_client(SetParameters, "/position_controller/set_parameters")
+        assert client.wait_for_service(timeout_sec=600.0)  # a hang guard: the service exists once the node runs
+        probe.ready()
+        run.wait_for_tick(200)
+        future = client.call_async(SetParameters.Request(parameters=[
+            RclpyParameter("nn.gamma_w", value=5.0).to_parameter_msg()]))
+        executor = SingleThreadedExecutor(context=ctx)
+        executor.add_node(client_node)
+        executor.spin_until_future_complete(future, timeout_sec=600.0)
+        assert future.result().results[0].successful
+    finally:
+        client_node.destroy_node()
+        probe.close()
+    assert run.wait() == 0, run.stderr[-3000:]
+    m = metrics(out)
+    assert set(m["offline_difference"].values()) == {0.0}
+    (change,) = changes_from_bag(out / "bag")
+    assert (change.node, change.name, change.value) == ("position_controller", "nn.gamma_w", 5.0)
+    k = round(change.time * 1000)
+    assert 200 <= k < duration * 1000 and change.time == k / 1000  # on a tick, after the run was at tick 200
+    res = subprocess.run([PYTHON, str(ROOT / "scripts" / "simulate.py"), "--config", str(DEFAULT_CONFIG),
+                          "--duration", str(duration), "--changes-from", str(out / "bag"), "--out", str(tmp_path / "again"),
+                          "--quiet"], capture_output=True, text=True, timeout=900, cwd=ROOT)
+    assert res.returncode == 0, res.stderr[-3000:]
+    from quad_run.analysis.bag_series import series_from_bag
+    from quad_run.run_config import load_run_config
+    graph = series_from_bag(out / "bag", load_run_config(DEFAULT_CONFIG, duration=duration))
+    again = np.load(tmp_path / "again" / "series.npz")
+    assert np.array_equal(graph.u, again["u"]) and np.array_equal(graph.state, again["state"])

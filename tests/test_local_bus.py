@@ -81,6 +81,5 @@ def test_a_recorder_in_another_process_gets_every_message_of_a_composed_run(tmp_
     assert bag_differences(bag_messages(out / "bag"), bag_messages(inproc / "bag")) == []
     published = json.loads((out / "status.json").read_text())["published"]
     read = independent_read(out / "bag")
-    counts = {reader: {t: n for t, n in read[reader]["counts"].items() if t != "/parameter_events"}  # declarations:
-              for reader in ("rosbags", "mcap_ros2")}  # as many as the recorder subscribed in time for
+    counts = {reader: read[reader]["counts"] for reader in ("rosbags", "mcap_ros2")}
     assert counts["rosbags"] == counts["mcap_ros2"] == {t: n for t, n in published.items() if n > 0}

@@ -23,7 +23,8 @@ from quad_msgs_py.parameters import ParameterError, spec  # noqa: E402
 from quad_msgs_py.rates import LockstepRates  # noqa: E402
 from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_TELEMETRY, CLOCK, CONTROL_NODES,  # noqa: E402
                                  DELTA_HAT, DIAGNOSTICS, GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS,
-                                 MOTOR_CMD, MRAC_TELEMETRY, ODOM, REFERENCE, SIM_PARAMS, message_class)
+                                 MOTOR_CMD, MRAC_TELEMETRY, ODOM, PARAMETER_EVENTS, REFERENCE, SIM_PARAMS,
+                                 message_class)
 from quad_mrac.attitude_controller_template import AttitudeControllerParams  # noqa: E402
 from quad_mrac.attitude_controllers import make_attitude_controller  # noqa: E402
 from quad_mrac.flatness import FlatnessConverter, FlatnessParams  # noqa: E402
@@ -200,14 +201,15 @@ def test_attitude_controller_holds_the_command_between_position_ticks(ctx):
 
 def test_trajectory_generator_publishes_one_position_tick_ahead(ctx):
     node = TrajectoryGeneratorNode(context=ctx, parameter_overrides=[Parameter("position_rate", value=500.0)])
-    d = Driver(ctx, node, (CLOCK,), (REFERENCE,))
+    d = Driver(ctx, node, (ODOM, CLOCK), (REFERENCE,))
     try:
-        clock = codecs.ClockEncoder()
+        odom = codecs.OdometryEncoder()
+        d.send(CLOCK, codecs.ClockEncoder().encode(SCHEDULE.stamp(1000)))  # a /clock it does not read
         for k in range(4):
-            d.send(CLOCK, clock.encode(SCHEDULE.stamp(k)))
+            d.send(ODOM, odom.encode(SCHEDULE.stamp(k), np.zeros(12)))
         d.spin_until(lambda: len(d.got[REFERENCE.name]) == 3)
         d.spin_for(0.1)
-        # position ticks 0, 2, 4: tick 0 on clock 0, tick 2 on clock 1, tick 4 on clock 3
+        # position ticks 0, 2, 4: tick 0 on odometry 0, tick 2 on odometry 1, tick 4 on odometry 3
         assert stamps(d.got[REFERENCE.name]) == [SCHEDULE.stamp(k) for k in (0, 2, 4)]
         traj = make_trajectory(TrajectoryParams())
         for k, data in zip((0, 2, 4), d.got[REFERENCE.name]):
@@ -216,7 +218,7 @@ def test_trajectory_generator_publishes_one_position_tick_ahead(ctx):
             through = ref.copy()
             through[S.REF_YAW] = decoded_ref(codecs.ReferenceEncoder().encode(0, ref))[S.REF_YAW]
             assert np.array_equal(decoded_ref(data), through)
-        assert node.get_clock().now().nanoseconds == SCHEDULE.stamp(3)  # its clock follows /clock
+        assert node.get_clock().now().nanoseconds == SCHEDULE.stamp(3)  # its clock follows its ticks
     finally:
         d.close()
 
@@ -358,7 +360,8 @@ def test_a_lockstep_node_of_ones_own_gets_each_ticks_inputs_decoded_and_publishe
         codecs.decode_motor_cmd(d.got[MOTOR_CMD.name][2], speeds, thrusts)
         assert np.array_equal(speeds, decoded_state(odom[2])[:4]) and np.array_equal(thrusts, np.full(4, 2.0))
         assert d.got[ATTITUDE_TELEMETRY.name] == []  # advertised for the handshake, never published
-        assert node.published() == {DIAGNOSTICS.name: 0, MOTOR_CMD.name: 3, ATTITUDE_TELEMETRY.name: 0}
+        assert node.published() == {DIAGNOSTICS.name: 0, MOTOR_CMD.name: 3, ATTITUDE_TELEMETRY.name: 0,
+                                    PARAMETER_EVENTS.name: 1}  # its parameters as it started
     finally:
         d.close()
 

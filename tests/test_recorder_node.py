@@ -45,8 +45,9 @@ PUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 def test_default_selection_is_the_graph_contract():
     params = RecorderParams(exclude=("/quad/mrac/*",))
     chosen = [t for t in ("/quad/odom", "/quad/mrac/delta_hat", "/quad/sim/params", "/clock", "/diagnostics",
-                          "/rosout", "/parameter_events", "/lockstep/status", "/quadx") if params.selects(t)]
-    assert chosen == ["/quad/odom", "/quad/sim/params", "/clock", "/diagnostics"]
+                          "/rosout", "/parameter_events", "/quad/parameter_events", "/lockstep/status", "/quadx")
+              if params.selects(t)]
+    assert chosen == ["/quad/odom", "/quad/sim/params", "/clock", "/diagnostics", "/quad/parameter_events"]
     with pytest.raises(ParameterError, match="'include'"):
         RecorderParams(include=()).validate("recorder")
 

@@ -10,6 +10,7 @@ publisher of a recorded topic can offer (the graph's own use quad_msgs_py.topics
 from __future__ import annotations
 
 import fnmatch
+import struct
 import time
 from dataclasses import dataclass, field, replace
 from typing import Iterable, Mapping, Sequence
@@ -23,7 +24,6 @@ from quad_bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, yaml_text
 
 LOG_TIMES = ("sim", "receive")  # RecorderParams.log_time
 STAMP_SIZE = 8  # builtin_interfaces/Time: int32 sec, uint32 nanosec [bytes]
-PARAMETER_EVENTS = "/parameter_events"  # rclpy's topic of every node's parameter changes
 
 
 def rosbag2_qos(profile: QosProfile) -> dict:
@@ -70,9 +70,6 @@ class RecorderParams:
     include: tuple[str, ...] = tuple(t.name for t in GRAPH_TOPICS)
     extra_topics: tuple[str, ...] = field(default_factory=tuple)  # fnmatch patterns recorded besides include
     exclude: tuple[str, ...] = field(default_factory=tuple)  # fnmatch patterns never recorded
-    # Also record /parameter_events: every parameter change of the graph's nodes (scripts/launch.py
-    # sets it, so a run's live changes are in its bag; ours)
-    parameter_events: bool = spec(False)
     compression: str = spec("none", choices=COMPRESSIONS)  # MCAP chunk compression
     chunk_size: int = spec(DEFAULT_CHUNK_SIZE, minimum=1024, unit="B")  # bytes of messages per chunk
     discovery_period: float = spec(0.1, exclusive_minimum=0.0, unit="s")  # graph polling period (rosbag2's default)
@@ -97,13 +94,21 @@ class RecorderParams:
 
     def selects(self, topic: str) -> bool:
         """Whether ``topic`` is to be recorded."""
-        return ((any(fnmatch.fnmatchcase(topic, p) for p in (*self.include, *self.extra_topics))
-                 or (self.parameter_events and topic == PARAMETER_EVENTS))
+        return (any(fnmatch.fnmatchcase(topic, p) for p in (*self.include, *self.extra_topics))
                 and not any(fnmatch.fnmatchcase(topic, p) for p in self.exclude))
 
 
 LOCKSTEP_TOPICS = {t.name: t.stamp_at for t in GRAPH_TOPICS}
 """Topics whose messages carry their sim time, and at which byte of the CDR (Topic.stamp_at)."""
+
+
+def event_order(data: bytes) -> tuple[int, bytes]:
+    """(stamp [ns], node name) of a serialized rcl_interfaces/ParameterEvent: the order in which the
+    recorder writes the events of /quad/parameter_events ((-1, b"") for one too short to carry them)."""
+    if len(data) < 16:
+        return -1, b""
+    (length,) = struct.unpack_from("<I", data, 12)
+    return stamp_of(data, 4), bytes(data[16:16 + length])
 
 
 def sim_log_time(data: bytes, stamp_at: int | None, clock_ns: int) -> int:

@@ -820,3 +820,78 @@ def encode_path_markers(stamp: int, flown: np.ndarray, reference: np.ndarray) ->
             at, count = layout.blocks[f"points{marker_id}"]
             view[at:at + 8 * count] = np.ascontiguousarray(points, dtype="<f8").tobytes()
     return bytes(data)
+
+
+class _Cdr:
+    """A little-endian CDR (XCDR1) writer with zeroed padding: the same message gives the same bytes
+    every time (rclpy's serialize_message leaves padding and slack bytes uninitialised)."""
+
+    def __init__(self) -> None:
+        self.out = bytearray(b"\x00\x01\x00\x00")
+
+    def align(self, n: int) -> None:
+        self.out += bytes(-(len(self.out) - 4) % n)
+
+    def put(self, fmt: str, *values: Any) -> None:
+        self.align(struct.calcsize(fmt[-1]))
+        self.out += struct.pack("<" + fmt, *values)
+
+    def string(self, text: str) -> None:
+        data = text.encode() + b"\x00"
+        self.put("I", len(data))
+        self.out += data
+
+    def sequence(self, fmt: str, values: Sequence[Any]) -> None:
+        self.put("I", len(values))
+        if values:
+            self.put(f"{len(values)}{fmt}", *values)
+
+
+# rcl_interfaces/msg/ParameterType: the ParameterValue field each type fills
+PARAMETER_BOOL, PARAMETER_INTEGER, PARAMETER_DOUBLE, PARAMETER_STRING = 1, 2, 3, 4
+PARAMETER_BYTE_ARRAY, PARAMETER_BOOL_ARRAY, PARAMETER_INTEGER_ARRAY = 5, 6, 7
+PARAMETER_DOUBLE_ARRAY, PARAMETER_STRING_ARRAY = 8, 9
+PARAMETER_VALUE_FIELDS = {PARAMETER_BOOL: "bool_value", PARAMETER_INTEGER: "integer_value",
+                          PARAMETER_DOUBLE: "double_value", PARAMETER_STRING: "string_value",
+                          PARAMETER_BYTE_ARRAY: "byte_array_value", PARAMETER_BOOL_ARRAY: "bool_array_value",
+                          PARAMETER_INTEGER_ARRAY: "integer_array_value",
+                          PARAMETER_DOUBLE_ARRAY: "double_array_value", PARAMETER_STRING_ARRAY: "string_array_value"}
+
+
+def parameter_value(value: Any) -> Any:
+    """The Python value of a decoded rcl_interfaces/msg/ParameterValue (lists for arrays)."""
+    got = getattr(value, PARAMETER_VALUE_FIELDS[value.type])
+    return got if isinstance(got, (bool, int, float, str)) else list(got)
+
+
+def _parameter_value(cdr: _Cdr, kind: int, value: Any) -> None:
+    """rcl_interfaces/msg/ParameterValue: the type and the one field it names (the others empty)."""
+    cdr.put("B", kind)
+    cdr.put("?", bool(value) if kind == PARAMETER_BOOL else False)
+    cdr.put("q", int(value) if kind == PARAMETER_INTEGER else 0)
+    cdr.put("d", float(value) if kind == PARAMETER_DOUBLE else 0.0)
+    cdr.string(str(value) if kind == PARAMETER_STRING else "")
+    cdr.sequence("B", list(value) if kind == PARAMETER_BYTE_ARRAY else [])
+    cdr.sequence("?", [bool(v) for v in value] if kind == PARAMETER_BOOL_ARRAY else [])
+    cdr.sequence("q", [int(v) for v in value] if kind == PARAMETER_INTEGER_ARRAY else [])
+    cdr.sequence("d", [float(v) for v in value] if kind == PARAMETER_DOUBLE_ARRAY else [])
+    strings = [str(v) for v in value] if kind == PARAMETER_STRING_ARRAY else []
+    cdr.put("I", len(strings))
+    for text in strings:
+        cdr.string(text)
+
+
+Parameters = Sequence[tuple[str, int, Any]]  # (name, rcl_interfaces ParameterType, value)
+
+
+def encode_parameter_event(stamp: int, node: str, new: Parameters = (), changed: Parameters = ()) -> bytes:
+    """rcl_interfaces/msg/ParameterEvent stamped ``stamp`` [ns] of ``node`` (its full name)."""
+    cdr = _Cdr()
+    cdr.put("iI", *divmod(stamp, NS_PER_S))
+    cdr.string(node)
+    for parameters in (new, changed, ()):  # deleted_parameters: none (a node's parameters stay declared)
+        cdr.put("I", len(parameters))
+        for name, kind, value in parameters:
+            cdr.string(name)
+            _parameter_value(cdr, kind, value)
+    return bytes(cdr.out)

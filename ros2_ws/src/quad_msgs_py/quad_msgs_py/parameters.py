@@ -56,12 +56,14 @@ class ConfigError(ValueError):
 def spec(default: Any = MISSING, *, default_factory: Any = MISSING, choices: tuple | None = None,
          minimum: float | None = None, maximum: float | None = None,
          exclusive_minimum: float | None = None, length: int | None = None, unit: str | None = None,
-         live: bool = False) -> Any:
-    """A dataclass field with validation metadata, its unit ("-" for a dimensionless number) and
-    whether it is ``live`` (accepted while the node runs, applied at its next tick)."""
+         live: bool = False, output: bool = False) -> Any:
+    """A dataclass field with validation metadata, its unit ("-" for a dimensionless number),
+    whether it is ``live`` (accepted while the node runs, applied at its next tick) and whether it
+    is an ``output``: where the node writes, not how the run flies (left out of the run's
+    parameter record, so two runs that differ only in where they write record the same)."""
     meta = {k: v for k, v in dict(choices=choices, minimum=minimum, maximum=maximum,
                                   exclusive_minimum=exclusive_minimum, length=length, unit=unit,
-                                  live=live or None).items()
+                                  live=live or None, output=output or None).items()
             if v is not None}
     if default_factory is not MISSING:
         return dataclasses.field(default_factory=default_factory, metadata=meta)
@@ -163,6 +165,11 @@ def allowed(f: dataclasses.Field, typ: Any) -> str:
 
 def is_live(f: dataclasses.Field) -> bool:
     return bool(f.metadata.get("live"))
+
+
+def output_parameters(classes: Sequence[type]) -> set[str]:
+    """The flat names of the ``output`` fields of ``classes`` (spec(..., output=True))."""
+    return {name for cls in classes for name, (f, _) in leaf_fields(cls).items() if f.metadata.get("output")}
 
 
 class ReadOnlyError(ParameterError):

@@ -22,6 +22,7 @@ POSITION_CONTROLLER = "position_controller"
 FLATNESS_CONVERTER = "flatness_converter"
 ATTITUDE_CONTROLLER = "attitude_controller"
 RECORDER = "recorder"
+EVERY_NODE = "*"  # Topic.publisher of a topic every node of the graph publishes
 CONTROL_NODES = (TRAJECTORY_GENERATOR, POSITION_CONTROLLER, FLATNESS_CONVERTER, ATTITUDE_CONTROLLER)
 NODE_NAMES = (SIMULATOR,) + CONTROL_NODES
 
@@ -62,36 +63,49 @@ GRAPH_READER_QOS = QosProfile(reliability="reliable", history="keep_all", depth=
 HANDSHAKE_QOS = QosProfile(reliability="reliable", history="keep_last", depth=10, durability="transient_local")
 
 
+# How often the graph's own publisher sends a topic (Topic.cadence): what the recorder holds a message
+# to before it files it under the topic (quad_bag.screen): every tick from tick 0, every position tick
+# from tick 0, or at stamps that only grow; UNSTAMPED: no tick stamp (the statuses are signed instead).
+EVERY_TICK, EVERY_POSITION_TICK, GROWING, UNSTAMPED = "tick", "position tick", "growing", "unstamped"
+
+
 @dataclass(frozen=True)
 class Topic:
     """One topic of the graph: its name, its message type and its wiring."""
     name: str
     type: str  # "pkg/msg/Type"
-    publisher: str  # the node that publishes it
+    publisher: str  # the node that publishes it (EVERY_NODE: each graph node, its own messages)
     subscribers: tuple[str, ...]  # nodes that compute from it (the recorder comes on top)
     # where its sim time is in the serialized message: byte offset of a builtin_interfaces/Time
     # (4: the header.stamp, or Clock.clock, right after the CDR encapsulation)
     stamp_at: int = 4
+    cadence: str = EVERY_TICK  # EVERY_TICK | EVERY_POSITION_TICK | GROWING | UNSTAMPED
 
 
-CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", SIMULATOR, (TRAJECTORY_GENERATOR,))
+# /clock is an output for outside tools (rclpy's TimeSource, bag players): no node of the graph
+# reads it; each node's clock follows the ticks it computes (quad_msgs_py.lockstep.graph_node.SimClock).
+CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", SIMULATOR, ())
+# The trajectory generator takes tick k's odometry as its trigger only (it reads no value of it).
 ODOM = Topic("/quad/odom", "nav_msgs/msg/Odometry", SIMULATOR,
-             (POSITION_CONTROLLER, FLATNESS_CONVERTER, ATTITUDE_CONTROLLER))
+             (TRAJECTORY_GENERATOR, POSITION_CONTROLLER, FLATNESS_CONVERTER, ATTITUDE_CONTROLLER))
 REFERENCE = Topic("/quad/reference", "trajectory_msgs/msg/MultiDOFJointTrajectory", TRAJECTORY_GENERATOR,
-                  (POSITION_CONTROLLER, FLATNESS_CONVERTER))
+                  (POSITION_CONTROLLER, FLATNESS_CONVERTER), cadence=EVERY_POSITION_TICK)
 ACCEL_CMD = Topic("/quad/accel_cmd", "geometry_msgs/msg/AccelStamped", POSITION_CONTROLLER,
-                  (FLATNESS_CONVERTER,))
+                  (FLATNESS_CONVERTER,), cadence=EVERY_POSITION_TICK)
 ATTITUDE_CMD = Topic("/quad/attitude_cmd", "sensor_msgs/msg/JointState", FLATNESS_CONVERTER,
-                     (ATTITUDE_CONTROLLER,))
+                     (ATTITUDE_CONTROLLER,), cadence=EVERY_POSITION_TICK)
 MOTOR_CMD = Topic("/quad/motor_cmd", "sensor_msgs/msg/JointState", ATTITUDE_CONTROLLER, (SIMULATOR,))
 ACCEL_TRUE = Topic("/quad/accel_true", "geometry_msgs/msg/AccelStamped", SIMULATOR, ())
-DELTA_HAT = Topic("/quad/mrac/delta_hat", "geometry_msgs/msg/Vector3Stamped", POSITION_CONTROLLER, ())
-MRAC_TELEMETRY = Topic("/quad/mrac/telemetry", "sensor_msgs/msg/JointState", POSITION_CONTROLLER, ())
+DELTA_HAT = Topic("/quad/mrac/delta_hat", "geometry_msgs/msg/Vector3Stamped", POSITION_CONTROLLER, (),
+                  cadence=EVERY_POSITION_TICK)
+MRAC_TELEMETRY = Topic("/quad/mrac/telemetry", "sensor_msgs/msg/JointState", POSITION_CONTROLLER, (),
+                       cadence=EVERY_POSITION_TICK)
 ATTITUDE_TELEMETRY = Topic("/quad/attitude/telemetry", "sensor_msgs/msg/JointState", ATTITUDE_CONTROLLER, ())
-SIM_PARAMS = Topic("/quad/sim/params", "sensor_msgs/msg/JointState", SIMULATOR, ())
+SIM_PARAMS = Topic("/quad/sim/params", "sensor_msgs/msg/JointState", SIMULATOR, (), cadence=GROWING)
 # The flown path and the reference as two LINE_STRIP markers, at a low rate (quad_msgs_py.markers; ours):
 # for 3D views such as Foxglove's. Its sim time is the first marker's header.stamp (after the array length).
-PATH_MARKERS = Topic("/quad/viz/path", "visualization_msgs/msg/MarkerArray", POSITION_CONTROLLER, (), stamp_at=8)
+PATH_MARKERS = Topic("/quad/viz/path", "visualization_msgs/msg/MarkerArray", POSITION_CONTROLLER, (), stamp_at=8,
+                     cadence=GROWING)
 # Scenario truth (published only when the scenario disturbs the plant: quad_sim.simulator.Simulator.disturbed):
 # the true state beside the measured /quad/odom, the wind (world) and the wrench the scenario adds (body).
 ODOM_TRUE = Topic("/quad/sim/odom_true", "nav_msgs/msg/Odometry", SIMULATOR, ())
@@ -100,16 +114,26 @@ DISTURBANCE = Topic("/quad/sim/disturbance", "geometry_msgs/msg/WrenchStamped", 
 # The simulator publishes here its periodic progress and, at the end, the run status with the
 # published counts of every node (collected through the handshake, see quad_msgs_py.lockstep.handshake);
 # another node that publishes here counts it with GraphNode.publisher(DIAGNOSTICS) like any topic.
-DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", SIMULATOR, ())
+DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", SIMULATOR, (), cadence=UNSTAMPED)
+# The lockstep's record of every node's parameters (ours; rclpy's own /parameter_events stays on DDS
+# for live tools): each node's full set, stamped t_0, at its first tick, and each accepted change,
+# stamped with the tick it takes effect at (quad_msgs_py.lockstep.graph_node.GraphNode.tick_boundary).
+PARAMETER_EVENTS = Topic("/quad/parameter_events", "rcl_interfaces/msg/ParameterEvent", EVERY_NODE, (),
+                         cadence=GROWING)
 
 GRAPH_TOPICS = (CLOCK, ODOM, REFERENCE, ACCEL_CMD, ATTITUDE_CMD, MOTOR_CMD, ACCEL_TRUE, DELTA_HAT,
                 MRAC_TELEMETRY, ATTITUDE_TELEMETRY, SIM_PARAMS, PATH_MARKERS, ODOM_TRUE, WIND, DISTURBANCE,
-                DIAGNOSTICS)
+                DIAGNOSTICS, PARAMETER_EVENTS)
 """Every recorded topic; the simulator's final status has ``published.<name>`` for each."""
 
 GRAPH_STATUS = Topic("/lockstep/status", "diagnostic_msgs/msg/DiagnosticStatus", "*", ("*",))
 """The handshake topic: every graph node publishes and subscribes. Outside ``/quad/``, so a
 recorder of ``/quad/*``, ``/clock`` and ``/diagnostics`` leaves it out."""
+
+
+FOREIGN_PREFIX = "/foreign"
+"""A message on a graph topic that is not the graph's own goes into the bag under this prefix
+(``/foreign/quad/odom``), so the topic's own series reads exactly as the graph flew (quad_bag.screen)."""
 
 
 def in_namespace(name: str, namespace: str) -> str:

@@ -53,9 +53,8 @@ NODES = (*NODE_NAMES, RECORDER)
 CASES = (*(f"kill:{n}" for n in NODES), "sigint", "sigterm", "sigstop:attitude_controller")
 _DOMAIN = re.compile(r"ROS_DOMAIN_ID=(\d+)")
 _TICKS = re.compile(r"\[launch\] sim t = .* ticks (\d+)/(\d+)\s+real-time factor\s+(\S+)x")
-# wall-clock values (progress, wall_s), and the nodes' parameter declarations (as many as the recorder
-# subscribed in time for): differ run to run
-SEQUENTIAL_TOPICS_SKIPPED = ("/diagnostics", "/parameter_events")
+# /diagnostics holds wall-clock values by design (progress, wall_s, compute times): it differs run to run
+SEQUENTIAL_TOPICS_SKIPPED = ("/diagnostics",)
 
 
 class Run:
@@ -251,39 +250,6 @@ def bag_messages(bag: Path, skip: tuple[str, ...] = SEQUENTIAL_TOPICS_SKIPPED) -
         if m.topic not in skip:
             out.setdefault(m.topic, []).append(bytes(m.data))
     return out
-
-
-def differences_beside_foreign(messages: dict[str, list[bytes]], reference: dict[str, list[bytes]],
-                               last_stamp: int, tick_dt: float = 0.001) -> list[str]:
-    """Where a bag that also holds a foreign node's messages differs from a clean run's bag (empty:
-    the graph's own messages are the clean run's). On the input topics (quad_msgs_py.validation.CHECKS)
-    the clean run's message of each stamp up to ``last_stamp`` must be among this bag's messages of
-    that stamp that pass the checks: a foreign copy of a stamp may be logged before or after the
-    graph's own (a future-stamped one comes first). Other topics: identical, in order."""
-    from quad_msgs_py.validation import CHECKS, Rejected, check_message, check_stamp
-    diffs = []
-    for topic in sorted(set(messages) | set(reference)):
-        ours, ref = messages.get(topic, []), reference.get(topic, [])
-        if topic not in CHECKS:
-            diffs += bag_differences({topic: ours}, {topic: ref})
-            continue
-        by_stamp: dict[int, set[bytes]] = {}
-        for data in ours:
-            try:
-                stamp = check_message(topic, data)
-                check_stamp(topic, stamp, tick_dt, -1, 10**9)
-            except Rejected:
-                continue
-            if stamp <= last_stamp:
-                by_stamp.setdefault(stamp, set()).add(data)
-        wanted = [(check_message(topic, data), data) for data in ref]
-        if sorted(by_stamp) != [stamp for stamp, _ in wanted]:
-            diffs.append(f"{topic}: stamps {len(by_stamp)} vs {len(wanted)}")
-            continue
-        first = next((i for i, (stamp, data) in enumerate(wanted) if data not in by_stamp[stamp]), None)
-        if first is not None:
-            diffs.append(f"{topic}: message {first} differs")
-    return diffs
 
 
 def bag_differences(a: dict[str, list[bytes]], b: dict[str, list[bytes]]) -> list[str]:

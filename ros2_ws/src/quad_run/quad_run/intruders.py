@@ -233,7 +233,8 @@ class Stranger(Foreign):
 def intruder_case(case: str, out: Path, duration: float = 0.5) -> dict[str, Any]:
     """Run ``case`` beside a run of ``duration`` s (processes layout) and measure: the launcher's
     exit status, the run's status, reason, ticks, rejections and intrusions, the published and
-    recorded /quad/odom counts, and whether a foreign topic reached the bag."""
+    recorded /quad/odom counts, whether a foreign topic reached the bag, and the messages the
+    recorder kept apart as foreign, per graph topic."""
     from quad_bag.reader import BagReader
     from quad_run.launcher.domain import DomainLease
     lease = DomainLease()
@@ -249,7 +250,7 @@ def intruder_case(case: str, out: Path, duration: float = 0.5) -> dict[str, Any]
             "reason": m.get("reason"), "ticks": m.get("ticks"), "rejected": m.get("rejected"),
             "intrusions": m.get("intrusions"), "published_odom": status.get("published", {}).get(ODOM.name),
             "recorded_odom": counts.get(ODOM.name), "foreign_topic_in_bag": FOREIGN_TOPIC in counts,
-            "bag_missing": m.get("bag_missing", {})}
+            "bag_missing": m.get("bag_missing", {}), "foreign": m.get("foreign", {})}
 
 
 def intruder_table(results: list[dict[str, Any]]) -> str:

@@ -36,19 +36,25 @@ from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.qos import QoSProfile  # noqa: E402
 
 from quad_msgs_py.lockstep import local_bus  # noqa: E402
-from quad_msgs_py.lockstep.graph_node import Handshake, rclpy_qos, ros_name  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
+
+from quad_msgs_py.lockstep.graph_node import Handshake, foreign_publishers, rclpy_qos, ros_name  # noqa: E402
+from quad_msgs_py.lockstep.ticks import TickSchedule  # noqa: E402
+from quad_msgs_py.rates import LockstepRates  # noqa: E402
+from quad_msgs_py.validation import Conflict, Rejected  # noqa: E402
 from quad_msgs_py.lockstep.handshake import ABORT, CLOSED, PUBLISHED, RECORDS  # noqa: E402
 from quad_msgs_py.lockstep.ros_parameters import CheckedParameters, declare_parameters  # noqa: E402
 from quad_msgs_py.lockstep.runner import run_node  # noqa: E402
 from quad_msgs_py.parameters import ConfigError, flatten  # noqa: E402
 from quad_msgs_py.run_status import EXIT_DISK_FULL, EXIT_FAILED, disk_full  # noqa: E402
 from quad_msgs_py.run_token import RunToken  # noqa: E402
-from quad_msgs_py.topics import (CLOCK, DIAGNOSTICS, GRAPH_TOPICS, RECORDER, QosProfile, graph_name,  # noqa: E402
-                                 message_class)
+from quad_msgs_py.topics import (CLOCK, DIAGNOSTICS, GRAPH_TOPICS, NODE_NAMES, PARAMETER_EVENTS, RECORDER,  # noqa: E402
+                                 QosProfile, graph_name, message_class)
 from quad_bag.reader import BagError  # noqa: E402
+from quad_bag.screen import Screen, foreign_topic  # noqa: E402
 from quad_bag.writer import BagWriter  # noqa: E402
-from quad_bag.recorder_params import (LOCKSTEP_TOPICS, PARAMETER_EVENTS, RECORDER_QOS, FinalStatus, RecorderParams,  # noqa: E402
-                                      default_bag_name, final_status, qos_yaml, request_for, sim_log_time)
+from quad_bag.recorder_params import (LOCKSTEP_TOPICS, RECORDER_QOS, FinalStatus, RecorderParams,  # noqa: E402
+                                      default_bag_name, event_order, final_status, qos_yaml, request_for, sim_log_time)
 
 DRAIN_PERIOD = 0.01  # how often a closing recorder checks whether it may close [s]
 WALL_TIME = [Parameter("use_sim_time", value=False)]
@@ -71,8 +77,11 @@ class RecorderNode(CheckedParameters, Node):
 
     def __init__(self, **node_kwargs: Any) -> None:
         super().__init__(RECORDER, **node_kwargs)
-        (self.params,) = declare_parameters(self, [RecorderParams])
-        self.parameter_classes, self.latest_parameters = (RecorderParams,), [self.params]  # none is live
+        self.params, rates = declare_parameters(self, [RecorderParams, LockstepRates])
+        self.parameter_classes, self.latest_parameters = (RecorderParams, LockstepRates), [self.params, rates]  # none is live
+        self.screen = Screen(TickSchedule(rates.attitude_rate, rates.position_rate, RECORDER), frozenset(NODE_NAMES))
+        self.foreign: dict[str, int] = {}  # messages kept apart, per graph topic (quad_bag.screen)
+        self._channels: dict[str, tuple[str, str, str]] = {}  # topic -> its type, offered QoS, type hash
         self.bag_path = self.params.bag or default_bag_name()
         try:
             self.writer = BagWriter(self.bag_path, self.params.compression, self.params.chunk_size)
@@ -86,6 +95,7 @@ class RecorderNode(CheckedParameters, Node):
         self.finished = False
         self.exit_code = 0
         self._recorded: dict[str, Any] = {}
+        self._held_events: list[tuple[bytes, int]] = []  # (CDR, receive time) of /quad/parameter_events
         self._final: FinalStatus | None = None
         self._stop_reason = ""
         self._drain_timer = None
@@ -96,6 +106,7 @@ class RecorderNode(CheckedParameters, Node):
         self.clock_ns = 0  # the latest /clock received [ns]: the sim log time of unstamped topics
         self.run_token = RunToken.from_env()
         self._verifier = self.run_token.verifier()  # the simulator's final status must be the run's
+        self._screen_verifier = self.run_token.verifier()  # every status recorded on /diagnostics too
         self.intrusions = 0
         self.create_subscription(DiagnosticArray, ros_name(self, DIAGNOSTICS), self._on_status, rclpy_qos(RECORDER_QOS))
         if self._sim_time and not self.params.selects(CLOCK.name):  # not recorded, still the time source
@@ -110,18 +121,37 @@ class RecorderNode(CheckedParameters, Node):
 
     @property
     def counts(self) -> dict[str, int]:
-        """Messages recorded so far, per topic."""
-        return self.writer.counts
+        """Messages recorded so far, per topic (the parameter events held for the close included)."""
+        counts = dict(self.writer.counts)
+        if self._held_events:
+            counts[PARAMETER_EVENTS.name] = counts.get(PARAMETER_EVENTS.name, 0) + len(self._held_events)
+        return counts
+
+    def _hold_event(self, data: bytes) -> None:
+        """A parameter event waits for the close, where every event is written in the order of its
+        stamp and then its node's name (:func:`event_order`): several nodes' events of one tick reach
+        the recorder in any order, and the bag must not depend on it. (It comes on DDS in both
+        layouts: a foreign one goes apart at once.)"""
+        if self.finished:
+            return
+        if self._is_foreign(PARAMETER_EVENTS.name, data):
+            self._write(foreign_topic(PARAMETER_EVENTS.name), data, event_order(data)[0], time.time_ns())
+        else:
+            self._held_events.append((bytes(data), time.time_ns()))
+
+    def _write_held_events(self) -> None:
+        held, self._held_events = self._held_events, []
+        for data, publish_time in sorted(held, key=lambda e: event_order(e[0])):
+            self.writer.write(PARAMETER_EVENTS.name, data, event_order(data)[0], publish_time)
 
     def discover(self) -> None:
         """Subscribe to every selected topic that has appeared in the graph since the last poll (in a
-        namespace: the topics under it, recorded under the graph's own names, and /parameter_events,
-        which rclpy keeps absolute: one topic for the domain, each event naming its node; docs/bags.md)."""
+        namespace: the topics under it, recorded under the graph's own names; docs/bags.md)."""
         if self.finished:
             return
         namespace = self.get_namespace()
         for name, types in self.get_topic_names_and_types():
-            topic = graph_name(name, namespace) or (name if name == PARAMETER_EVENTS else None)
+            topic = graph_name(name, namespace)
             if topic is None or topic in self._recorded or not self.params.selects(topic):
                 continue
             if len(types) != 1:
@@ -133,8 +163,12 @@ class RecorderNode(CheckedParameters, Node):
                 continue  # only subscribers so far: wait for a publisher and its QoS
             offers = [from_rclpy(p.qos_profile) for p in publishers]
             hashes = {str(p.topic_type_hash) for p in publishers}
-            self.writer.add_topic(topic, types[0], qos_yaml(offers), hashes.pop() if len(hashes) == 1 else "")
-            self._recorded[topic] = self._subscribe(topic, name, types[0], self._writer_for(topic), request_for(offers))
+            self._channels[topic] = (types[0], qos_yaml(offers), hashes.pop() if len(hashes) == 1 else "")
+            self.writer.add_topic(topic, *self._channels[topic])
+            bus = local_bus.active()
+            in_process = bus is not None and bus.carries(topic)  # only the process's own nodes publish there
+            self._recorded[topic] = self._subscribe(topic, name, types[0], self._writer_for(topic, not in_process),
+                                                    request_for(offers))
 
     def _subscribe(self, topic: str, name: str, type_name: str, callback: Callable[[bytes], None],
                    qos: QosProfile) -> Any:
@@ -157,7 +191,52 @@ class RecorderNode(CheckedParameters, Node):
         except OSError as exc:
             self.write_failed(exc)
 
-    def _writer_for(self, topic: str) -> Callable[[bytes], None]:
+    def _is_foreign(self, topic: str, data: bytes) -> bool:
+        """Whether a message that came on DDS is not the graph's (quad_bag.screen; /diagnostics: a
+        status not signed for this run): if so it is written under /foreign<topic>, counted and
+        reported; a Conflict also asks the simulator to abort the run."""
+        try:
+            if topic == DIAGNOSTICS.name:
+                for status in deserialize_message(data, DiagnosticArray).status:
+                    problem = self._screen_verifier.problem(status)
+                    if problem:
+                        raise Rejected(topic, f"status '{status.name}' {problem}", -1)
+            else:
+                self.screen.check(topic, data)
+            return False
+        except Rejected as exc:
+            why = exc
+        if topic not in self.foreign:
+            self.writer.add_topic(foreign_topic(topic), *self._channels[topic])
+        self.foreign[topic] = self.foreign.get(topic, 0) + 1
+        self.get_logger().warning(f"kept apart as foreign ({self.foreign[topic]} on {topic} so far): {why}",
+                                  throttle_duration_sec=1.0)
+        if isinstance(why, Conflict):
+            foreign = ", ".join(foreign_publishers(self, topic)) or "none seen in the graph"
+            self.handshake.send(ABORT, {"reason": f"{RECORDER}: two different {topic} messages for one tick "
+                                                  f"({why.reason}); foreign publishers on {topic}: {foreign}"})
+        return True
+
+    def _writer_for(self, topic: str, screened: bool) -> Callable[[bytes], None]:
+        """The callback of a recorded topic; ``screened``: it comes on DDS, where a stranger may publish."""
+        if topic == PARAMETER_EVENTS.name:
+            return self._hold_event
+        unscreened = self._unscreened_writer(topic)
+        if not screened:
+            return unscreened
+        is_foreign, write, now = self._is_foreign, self._write, time.time_ns
+        stamp_at, away = LOCKSTEP_TOPICS.get(topic), foreign_topic(topic)
+
+        def on_screened(data: bytes) -> None:
+            if self.finished:
+                return
+            if is_foreign(topic, data):
+                write(away, data, sim_log_time(data, stamp_at, self.clock_ns) if self._sim_time else now(), now())
+            else:
+                unscreened(data)
+        return on_screened
+
+    def _unscreened_writer(self, topic: str) -> Callable[[bytes], None]:
         write = self._write
         now = self._now
         if not self._sim_time:
@@ -228,12 +307,12 @@ class RecorderNode(CheckedParameters, Node):
         if self._drain_timer is None:
             self._drain_deadline = now + self.params.drain_timeout
             self._drain_timer = self.create_timer(DRAIN_PERIOD, self._drain, clock=self._steady)
-        self._seen, self._last_change = sum(self.writer.counts.values()), now
+        self._seen, self._last_change = sum(self.counts.values()), now
         self._drain()
 
     def _drain(self) -> None:
         now = time.monotonic()
-        counts = self.writer.counts
+        counts = self.counts
         total = sum(counts.values())
         if total != self._seen:
             self._seen, self._last_change = total, now
@@ -259,6 +338,7 @@ class RecorderNode(CheckedParameters, Node):
             if timer is not None:
                 timer.cancel()
         try:
+            self._write_held_events()
             self.writer.close()
         except OSError as exc:
             self.write_failed(exc)

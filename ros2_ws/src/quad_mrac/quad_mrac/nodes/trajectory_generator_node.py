@@ -1,9 +1,11 @@
-"""The ``trajectory_generator`` node: /clock -> /quad/reference, one position tick ahead.
+"""The ``trajectory_generator`` node: /quad/odom -> /quad/reference, one position tick ahead.
 
-On /clock = t_k it publishes the reference of every position tick up to k + 1 not yet sent
-(quad_mrac.trajectories: r = trajectory.sample(t_j), stamped t_j), so the reference of a tick is
-waiting at the position controller and the converter before its odometry arrives: the trajectory
-is off the lockstep's critical path. (Tick 0's reference goes out on /clock = t_0 itself.)
+On the odometry of tick k it publishes the reference of every position tick up to k + 1 not yet
+sent (quad_mrac.trajectories: r = trajectory.sample(t_j), stamped t_j), so the reference of a tick
+is waiting at the position controller and the converter before its odometry arrives: the
+trajectory is off the lockstep's critical path. (Tick 0's reference goes out on tick 0's odometry
+itself.) The odometry is only the tick's trigger, taken through the lockstep's checks like every
+input (a stranger's /clock or odometry cannot move the generator's time); its values are not read.
 
     python -m quad_mrac.nodes.trajectory_generator_node --ros-args --params-file config/paper.yaml -p use_sim_time:=true
 """
@@ -19,11 +21,10 @@ from quad_msgs_py.lockstep.graph_node import GraphNode
 from quad_msgs_py.lockstep.ticks import TickSchedule
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.lockstep.runner import node_main
-from quad_msgs_py.topics import REFERENCE, TRAJECTORY_GENERATOR
+from quad_msgs_py.topics import ODOM, REFERENCE, TRAJECTORY_GENERATOR
 from quad_mrac.trajectories import make_trajectory
 from quad_mrac.trajectory_template import TrajectoryParams
 from quad_msgs_py import state as S
-
 
 
 class TrajectoryGeneratorNode(GraphNode):
@@ -43,18 +44,18 @@ class TrajectoryGeneratorNode(GraphNode):
         self._encoder = codecs.ReferenceEncoder()
         self._next = 0  # next position tick to publish
         self._pub = self.publisher(REFERENCE)
+        every_tick = (ODOM.name,)
+        self.subscribe_ticks(self.schedule, [ODOM], lambda k: every_tick, self._on_tick)
 
-    def on_clock(self, stamp: int) -> None:
+    def _on_tick(self, stamp: int, messages: list[bytes]) -> None:
         schedule = self.schedule
         k = schedule.tick(stamp)
         while self._next <= k + 1:
-            self.tick_started()
             j = self._next
             self.trajectory.sample(schedule.time(j), self._ref)
-            data = self._encoder.encode(schedule.stamp(j), self._ref)
-            self.tick_done()
-            self._pub.publish(data)
+            self._pub.publish(self._encoder.encode(schedule.stamp(j), self._ref))
             self._next = j + schedule.decimation
+        self.tick_done()
 
 
 NODE_CLASS = TrajectoryGeneratorNode

@@ -25,16 +25,16 @@ from rclpy.serialization import serialize_message
 
 from quad_msgs_py import codecs, run_status, validation
 from quad_msgs_py.codecs import DiagnosticStatus, new_status, status_values
-from quad_msgs_py.run_token import SEQ, SIG, RunToken
+from quad_msgs_py.run_token import RunToken, without_signature
 from quad_msgs_py.lockstep import handshake as hs
-from quad_msgs_py.lockstep import local_bus
+from quad_msgs_py.lockstep import local_bus, parameter_events
 from quad_msgs_py.lockstep.ticks import TickInputs, TickSchedule
 from quad_msgs_py.lockstep.ros_parameters import CheckedParameters, declare_parameters
-from quad_msgs_py.parameters import ParameterSchedule, apply_changes, parse_entry
-from quad_msgs_py.topics import (CLOCK, CONTROL_NODES, DIAGNOSTICS, GRAPH_QOS, GRAPH_READER_QOS, GRAPH_STATUS,
-                                 GRAPH_TOPICS, HANDSHAKE_QOS, RECORDER, SIMULATOR, QosProfile, Topic, graph_name,
-                                 in_namespace, message_class)
-from quad_msgs_py.validation import Conflict, Rejected, check_message, check_stamp, rejection_message
+from quad_msgs_py.parameters import ParameterSchedule, apply_changes, output_parameters, parse_entry
+from quad_msgs_py.topics import (CONTROL_NODES, DIAGNOSTICS, EVERY_NODE, GRAPH_QOS, GRAPH_READER_QOS, GRAPH_STATUS,
+                                 GRAPH_TOPICS, HANDSHAKE_QOS, PARAMETER_EVENTS, RECORDER, SIMULATOR, QosProfile, Topic,
+                                 graph_name, in_namespace, message_class)
+from quad_msgs_py.validation import Conflict, Rejected, rejection_message
 
 _GRAPH_TOPIC_NAMES = frozenset(t.name for t in GRAPH_TOPICS)
 REMOTE_CHECK_PERIOD = 0.5  # [s] wall: how often an in-process publisher looks for outside subscriptions
@@ -182,9 +182,7 @@ class Handshake:
             if self._on_intrusion is not None:
                 self._on_intrusion(GRAPH_STATUS.name, msg, problem)
             return
-        values = status_values(msg)
-        values.pop(SEQ, None)
-        values.pop(SIG, None)
+        values = without_signature(status_values(msg))
         self.reports[msg.name] = (msg.message, values)
         if self._on_report is not None:
             self._on_report(msg.name, msg.message, values)
@@ -215,12 +213,12 @@ class Handshake:
 
 
 class SimClock:
-    """The sim-time clocks of the nodes of one process, set from the lockstep's /clock.
+    """The sim-time clock of a node, set from the tick it computes (never from a /clock it did not
+    publish: /clock is an output, for outside tools; a stranger's /clock moves no node's time).
 
-    rclpy's TimeSource turns every /clock message into a Clock object and a Time, in every node; a
+    rclpy's TimeSource would move a use_sim_time node's clock on every /clock message, anyone's; a
     node adopted here keeps ROS time (use_sim_time) but its TimeSource is detached, and ``set``
-    moves every adopted clock to the stamp of the raw /clock bytes (or, in the simulator, to the
-    /clock it publishes). In one process one SimClock serves all nodes (:func:`share_clock`)."""
+    moves every adopted clock to the stamp of the tick being computed."""
 
     def __init__(self) -> None:
         self.clocks: list[Any] = []
@@ -234,7 +232,7 @@ class SimClock:
         return True
 
     def set(self, stamp: int) -> None:
-        if not self.clocks:  # a node whose clock the process's shared SimClock sets
+        if not self.clocks:
             return
         now = Time(nanoseconds=stamp, clock_type=ClockType.ROS_TIME)
         for clock in self.clocks:
@@ -283,17 +281,15 @@ class GraphNode(CheckedParameters, Node):
     changes of its ``set_at`` entries, each at the boundary of the first tick at or after its time
     (through the same checks, and on /parameter_events), so a schedule gives the same flight every time.
 
-    Sim time: the node's clock follows a raw /clock subscription (:class:`SimClock`), whose stamps
-    also reach ``on_clock`` (the trajectory generator's input); the simulator, which publishes
-    /clock, sets its clock itself (``READS_CLOCK = False``).
+    Sim time: the node's clock is set to the stamp of each tick it computes (:class:`SimClock`, at
+    :meth:`tick_boundary`); no node reads /clock.
 
     Subclasses compute in their callbacks, wrapping the work of one tick in ``tick_started()`` /
     ``tick_done()``; they set ``finished`` (and ``exit_code``) when they are done. Before the first
     tick, :meth:`warm_up` calls their core objects once on throwaway instances (numba compiles or
     loads kernels on first use, which would otherwise land in tick 0's wall time)."""
 
-    READS_CLOCK = True
-    schedule: TickSchedule | None = None  # set by nodes that know the lockstep's ticks (checks /clock)
+    schedule: TickSchedule | None = None  # set by nodes that know the lockstep's ticks
 
     def __init__(self, name: str, param_classes: Sequence[type], **node_kwargs: Any) -> None:
         super().__init__(name, **node_kwargs)
@@ -304,10 +300,7 @@ class GraphNode(CheckedParameters, Node):
         self._pending: list[Any] | None = None  # accepted since the last tick boundary
         self.warm_up(self.params)
         self.sim_clock = SimClock()
-        self._clock_sub = None
-        sim_time = self.sim_clock.adopt(self)
-        if self.READS_CLOCK and (sim_time or self.reads_clock_input()):
-            self._clock_sub = self.subscribe(CLOCK, self._on_clock)
+        self.sim_clock.adopt(self)
         self.publishers_by_topic: dict[str, CountedPublisher] = {}
         self.finished = False
         self.exit_code = 0
@@ -316,13 +309,16 @@ class GraphNode(CheckedParameters, Node):
         self.compute_max_s = 0.0
         self._tick_start = 0.0
         self.diagnostics = self.publisher(DIAGNOSTICS)  # input rejections (the simulator: its run status too)
+        self._parameter_events = self.publisher(PARAMETER_EVENTS)
+        self._started_with: list[Parameter] | None = parameter_events.snapshot(  # sent at the first tick
+            self, output_parameters(self.parameter_classes))
+        self._changed: dict[str, Parameter] = {}  # accepted since the last tick boundary, by name
         if local_bus.active() is not None:  # which in-process topics an outside subscription wants too
             self.create_timer(REMOTE_CHECK_PERIOD, self.refresh_publishers, clock=Clock(clock_type=STEADY))
         self.rejected = 0  # input messages rejected (quad_msgs_py.validation)
         self.intrusions = 0  # handshake / status messages not from the run's participants
         self.report_budget = ReportBudget()
         self.run_token = RunToken.from_env()
-        self._newest_clock = -1
         self.handshake = self.make_handshake()
 
     @classmethod
@@ -349,17 +345,22 @@ class GraphNode(CheckedParameters, Node):
             latest = apply_changes(self.parameter_classes, latest, {change.name: change.value}, self.get_name())
         return changes
 
-    def accepted(self, instances: list[Any]) -> None:
+    def accepted(self, instances: list[Any], parameters: list[Parameter]) -> None:
         self._pending = instances
+        for parameter in parameters:
+            self._changed[parameter.name] = parameter
 
     def tick_boundary(self, stamp: int) -> None:
-        """Before computing the tick stamped ``stamp``: the scheduled changes due by then are set
-        (their /parameter_events stamped with the tick's time: the node's clock may not have read
-        that tick's /clock yet), then every change accepted since the last boundary takes effect
-        (``on_parameters``)."""
+        """Before computing the tick stamped ``stamp``: the node's clock goes to the tick's time, the
+        scheduled changes due by then are set, then every change accepted since the last boundary
+        takes effect (``on_parameters``). On /quad/parameter_events, stamped ``stamp``: the node's
+        parameters as it started, at its first tick, and the changes that take effect now."""
+        self.sim_clock.set(stamp)
+        if self._started_with is not None:
+            self._parameter_events.publish(parameter_events.encode(stamp, self.get_name(), new=self._started_with))
+            self._started_with = None
         scheduled, schedule = self._scheduled, self.schedule
         while scheduled and scheduled[0].tick(schedule.tick_dt) <= schedule.tick(stamp):
-            self.sim_clock.set(stamp)
             change = scheduled.pop(0)
             result = self.set_parameters_atomically([Parameter(change.name, value=change.value)])
             if not result.successful:  # only if a client's change since the start made it invalid
@@ -367,31 +368,11 @@ class GraphNode(CheckedParameters, Node):
         if self._pending is not None:
             self.params, self._pending = self._pending, None
             self.on_parameters(self.params)
+            changed, self._changed = self._changed, {}
+            self._parameter_events.publish(parameter_events.encode(stamp, self.get_name(), changed=changed.values()))
 
     def on_parameters(self, params: list[Any]) -> None:
         """New parameters (the instances of every class), at a tick boundary: apply the live ones."""
-
-    # -- sim time
-    def _on_clock(self, data: bytes) -> None:
-        try:
-            stamp = check_message(CLOCK.name, data)
-            if self.schedule is not None:
-                check_stamp(CLOCK.name, stamp, self.schedule.tick_dt, self._newest_clock, 4 * self.schedule.decimation)
-            elif stamp <= self._newest_clock:
-                raise Rejected(CLOCK.name, f"stale: stamped {stamp} ns after {self._newest_clock} ns", stamp)
-        except Rejected as exc:
-            self.reject(exc)
-            return
-        self._newest_clock = stamp
-        self.sim_clock.set(stamp)
-        self.on_clock(stamp)
-
-    def reads_clock_input(self) -> bool:
-        """Whether the node computes from /clock (overrides ``on_clock``)."""
-        return type(self).on_clock is not GraphNode.on_clock
-
-    def on_clock(self, stamp: int) -> None:
-        """A /clock message [ns] (for nodes driven by the clock)."""
 
     # -- wiring
     def publisher(self, topic: Topic) -> CountedPublisher:
@@ -456,7 +437,7 @@ class GraphNode(CheckedParameters, Node):
         """The abort reason of a Conflict: topic, tick, and the foreign publishers the graph shows."""
         topic = conflict.topic
         expected = next((t.publisher for t in GRAPH_TOPICS if t.name == topic), "")
-        foreign = foreign_publishers(self, topic, (expected,))
+        foreign = foreign_publishers(self, topic, PARTICIPANTS if expected == EVERY_NODE else (expected,))
         tick = self.schedule.tick(conflict.stamp) if self.schedule is not None else conflict.stamp
         return (f"{self.get_name()}: two different {topic} messages for tick {tick} ({conflict.reason}); "
                 f"foreign publishers on {topic}: {', '.join(foreign) or 'none seen in the graph'}")
@@ -535,22 +516,3 @@ class GraphNode(CheckedParameters, Node):
                 self.get_logger().warning(f"exiting before every subscriber acknowledged {pub.topic} "
                                           f"(waited {timeout:g} s)")
                 return
-
-
-def share_clock(nodes: Sequence[Node]) -> None:
-    """Nodes in one process: the simulator's (or the first node's) SimClock sets every node's clock
-    (any rclpy node on sim time), and only nodes that compute from /clock keep a /clock
-    subscription, instead of one TimeSource subscription per node."""
-    graph = [n for n in nodes if isinstance(n, GraphNode)]
-    leader = next((n for n in graph if not n.READS_CLOCK), graph[0])
-    for node in nodes:
-        if node is leader:
-            continue
-        if not isinstance(node, GraphNode):
-            leader.sim_clock.adopt(node)
-            continue
-        leader.sim_clock.clocks += node.sim_clock.clocks
-        node.sim_clock.clocks = []
-        if node._clock_sub is not None and not node.reads_clock_input():
-            node.unsubscribe(node._clock_sub)
-            node._clock_sub = None

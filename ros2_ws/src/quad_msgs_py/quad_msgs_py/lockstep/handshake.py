@@ -39,7 +39,7 @@ from __future__ import annotations
 from typing import Iterable, Mapping
 
 from quad_msgs_py.run_status import PUBLISHED_PREFIX as PUBLISHED  # the run status's counts, same keys
-from quad_msgs_py.topics import GRAPH_TOPICS, RECORDER
+from quad_msgs_py.topics import EVERY_NODE, GRAPH_TOPICS, RECORDER
 
 READY, RUNNING, END, FINAL, ABORT, CLOSED = "ready", "running", "end", "final", "abort", "closed"
 JOINED = "lockstep running"
@@ -71,15 +71,15 @@ def start_blockers(reports: Mapping[str, Mapping[str, str]], expected: Iterable[
             if seen < needed:
                 what = "no publisher" if seen == 0 else f"{seen} of {needed} publishers"
                 blockers.append(f"{node}: its subscription to {topic} sees {what}")
-    for topic in GRAPH_TOPICS:
-        subscriptions = graph_subscriptions.get(topic.name, [])
-        report = reports.get(topic.publisher)
-        if report is None or not subscriptions:
-            continue
-        matched = int(report.get(PUB + topic.name, 0))
-        if matched < len(subscriptions):
-            blockers.append(f"{topic.publisher}: {topic.name} matched with {matched} of "
-                            f"{len(subscriptions)} subscriptions ({', '.join(sorted(subscriptions))})")
+    for node, values in sorted(reports.items()):
+        for topic in GRAPH_TOPICS:
+            subscriptions = graph_subscriptions.get(topic.name, [])
+            if PUB + topic.name not in values or not subscriptions:
+                continue
+            matched = int(values[PUB + topic.name])
+            if matched < len(subscriptions):
+                blockers.append(f"{node}: {topic.name} matched with {matched} of "
+                                f"{len(subscriptions)} subscriptions ({', '.join(sorted(subscriptions))})")
     if expect_recorder:
         records = reports.get(RECORDER, {}).get(RECORDS)  # its include/exclude (all until it reported)
         wanted = [t.name for t in GRAPH_TOPICS] if records is None else [t for t in records.split(",") if t]
@@ -103,7 +103,7 @@ def published_counts(finals: Mapping[str, Mapping[str, str]]) -> tuple[dict[str,
     {topic: n}, -1 where the topic's own publisher did not report, and the missing nodes."""
     counts, missing = {}, set()
     for topic in GRAPH_TOPICS:
-        if topic.publisher not in finals:
+        if topic.publisher != EVERY_NODE and topic.publisher not in finals:
             counts[topic.name] = -1
             missing.add(topic.publisher)
         else:

@@ -99,7 +99,8 @@ class CheckedParameters:
     (quad_msgs_py.parameters.apply_changes) before rclpy applies its descriptors: refused with that
     one-line reason (SetParametersResult successful=False), else stored with the validated value
     (``1`` for a float becomes ``1.0``) and published on /parameter_events by rclpy, and
-    ``accepted(instances)`` is called with every class's new instance."""
+    ``accepted(instances, parameters)`` is called with every class's new instance and the rclpy
+    parameters as set."""
 
     parameter_classes: tuple[type, ...] = ()
     latest_parameters: list[Any] | None = None  # the instances with every accepted change
@@ -115,15 +116,16 @@ class CheckedParameters:
         values: dict[str, Any] = {}
         for instance in changed:
             values.update(flatten(instance))
-        result = super().set_parameters_atomically([Parameter(name, value=values[name]) for name in changes])
+        parameters = [Parameter(name, value=values[name]) for name in changes]
+        result = super().set_parameters_atomically(parameters)
         if result.successful:
             self.latest_parameters = changed
-            self.accepted(changed)
+            self.accepted(changed, parameters)
         return result
 
     def set_parameters(self, parameter_list: list[Parameter]) -> list[SetParametersResult]:
         """One by one, as rclpy's: each through set_parameters_atomically."""
         return [self.set_parameters_atomically([p]) for p in parameter_list]
 
-    def accepted(self, instances: list[Any]) -> None:
-        """A change was accepted (the instances of every class, with it)."""
+    def accepted(self, instances: list[Any], parameters: list[Parameter]) -> None:
+        """A change was accepted (the instances of every class, with it; the parameters it set)."""

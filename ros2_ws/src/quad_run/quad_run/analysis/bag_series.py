@@ -23,10 +23,11 @@ import numpy as np
 import yaml
 
 from quad_msgs_py import codecs
+from quad_msgs_py.parameters import ScheduledChange
 from quad_msgs_py.run_status import ABORTED, FINAL, RunStatus
 from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_TELEMETRY, DELTA_HAT, DIAGNOSTICS,
-                                 DISTURBANCE, MOTOR_CMD, MRAC_TELEMETRY, ODOM, ODOM_TRUE, REFERENCE, SIM_PARAMS, WIND,
-                                 Topic)
+                                 DISTURBANCE, MOTOR_CMD, MRAC_TELEMETRY, ODOM, ODOM_TRUE, PARAMETER_EVENTS, REFERENCE,
+                                 SIM_PARAMS, WIND, Topic)
 from quad_run.analysis.metrics import TimeSeries, run_metrics
 from quad_run.run_config import RunConfig
 from quad_bag.reader import BagError, BagReader
@@ -69,6 +70,17 @@ def complete_ticks(ticks: Mapping[str, np.ndarray], decimation: int) -> int:
     ends += [int(ticks[t.name].max()) + decimation if ticks[t.name].size else 0
              for t in PER_POSITION_TICK if counted(t)]
     return max(0, min(ends)) if ticks[SIM_PARAMS.name].size else 0
+
+
+def changes_from_bag(bag: Path | BagReader) -> list[ScheduledChange]:
+    """Every parameter change the bag's /quad/parameter_events records, as the ScheduledChange that
+    flies it again offline: at the time it took effect (its stamp t_k, so at tick k), in bag order."""
+    reader = bag if isinstance(bag, BagReader) else BagReader(bag)
+    if PARAMETER_EVENTS.name not in reader.counts():
+        return []
+    return [ScheduledChange(m.log_time / codecs.NS_PER_S, m.message.node.lstrip("/"), p.name,
+                            codecs.parameter_value(p.value))
+            for m in reader.decoded([PARAMETER_EVENTS.name]) for p in m.message.changed_parameters]
 
 
 def series_from_bag(bag: Path | BagReader, run: RunConfig) -> TimeSeries:

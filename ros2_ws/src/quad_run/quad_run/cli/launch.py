@@ -42,11 +42,10 @@ import json
 import os
 import shutil
 import signal
-import tempfile
 import sys
+import tempfile
 import time
 from pathlib import Path
-
 
 from quad_run.paths import DEFAULT_CONFIG, RUNS_DIR  # noqa: E402
 from quad_run.launcher.domain import DOMAIN_RANGE, DomainBusy, DomainLease  # noqa: E402
@@ -174,7 +173,7 @@ class Launch:
         check_writable("--out", out)
         if self.bag is not None:
             check_writable("--bag", self.bag, must_not_exist=True)
-            launcher_values[RECORDER] = {"bag": str(self.bag.resolve()), "parameter_events": True}
+            launcher_values[RECORDER] = {"bag": str(self.bag.resolve())}
             if args.receive_time:
                 launcher_values[RECORDER]["log_time"] = "receive"
         setup = prepare(args.config, args.set, launcher_values, with_recorder=self.bag is not None,
@@ -361,9 +360,11 @@ class Launch:
         if self.stop_signal:
             return 128 + self.stop_signal
         untrusted = {k: metrics.get(k) or 0 for k in ("rejected", "intrusions")}
+        untrusted["foreign"] = sum((metrics.get("foreign") or {}).values())
         if any(untrusted.values()) and not self.args.tolerate_rejected:
             print(f"[launch] FAILED: {untrusted['rejected']} input messages rejected, {untrusted['intrusions']} "
-                  "foreign handshake/status messages (--tolerate-rejected to accept such a run)", file=sys.stderr)
+                  f"foreign handshake/status messages or publishers, {untrusted['foreign']} foreign messages kept "
+                  f"apart in the bag (--tolerate-rejected to accept such a run)", file=sys.stderr)
             return EXIT_FAILED
         if self.args.check_offline:
             diff = metrics["offline_difference"] or {"series": None}

@@ -5,6 +5,7 @@
     .venv/bin/python scripts/simulate.py --config config/paper.yaml --set position_controller.mode=pid
     .venv/bin/python scripts/simulate.py --set-at 20 position_controller.nn.gamma_w=5 --out runs/retuned
     .venv/bin/python scripts/simulate.py --all --out runs/experiments
+    .venv/bin/python scripts/simulate.py --config config/paper_T10.yaml --changes-from runs/live/bag --out runs/again
 
 Writes DIR/series.npz (every tick) and DIR/metrics.json (the keys of docs/analysis.md), prints the metrics.
 """
@@ -16,7 +17,9 @@ import sys
 from pathlib import Path
 
 
-from quad_run.paths import CONFIG_DIR, RUNS_DIR  # noqa: E402
+from quad_bag.reader import BagError
+from quad_run.analysis.bag_series import changes_from_bag
+from quad_run.paths import CONFIG_DIR, RUNS_DIR
 from quad_msgs_py.parameters import ConfigError, ParameterError, parse_set_at
 from quad_msgs_py.run_status import DONE, EXIT_CONFIG
 from quad_run.offline.experiments import EXPERIMENTS, run_offline
@@ -42,6 +45,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set-at", action="append", nargs=2, default=[], metavar=("TIME", "NODE.PARAM=VALUE"),
                     help="change a live parameter at simulated time TIME [s] (repeatable; docs/parameters.md "
                          "lists the live ones): the graph's node applies it at the same tick")
+    ap.add_argument("--changes-from", metavar="BAG",
+                    help="fly again the parameter changes a graph run's bag recorded (its /quad/parameter_events: "
+                         "scheduled and live ones), each at the tick it took effect")
     ap.add_argument("--duration", type=float, help="simulated time [s] (default: the config's)")
     ap.add_argument("--out", default=str(RUNS_DIR / "offline"), help="output directory")
     ap.add_argument("--all", action="store_true",
@@ -53,9 +59,11 @@ def main(argv: list[str] | None = None) -> int:
     runs = EXPERIMENTS if args.all else {"": []}
     try:
         schedule = [parse_set_at(*pair) for pair in args.set_at]
+        if args.changes_from:
+            schedule += changes_from_bag(args.changes_from)
         configs = {name: load_run_config(args.config, [*extra, *args.set], args.duration, schedule=schedule)
                    for name, extra in runs.items()}
-    except (ConfigError, ParameterError) as exc:
+    except (ConfigError, ParameterError, BagError) as exc:
         print(f"simulate.py: {exc}", file=sys.stderr)
         return EXIT_CONFIG
     status = 0

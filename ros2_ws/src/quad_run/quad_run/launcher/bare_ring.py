@@ -38,7 +38,7 @@ from quad_msgs_py import codecs  # noqa: E402
 from quad_msgs_py.lockstep import handshake as hs  # noqa: E402
 from quad_msgs_py.lockstep import local_bus  # noqa: E402
 from quad_msgs_py.lockstep.local_bus import LocalBus  # noqa: E402
-from quad_msgs_py.lockstep.graph_node import GraphNode, Handshake, share_clock, start_blockers  # noqa: E402
+from quad_msgs_py.lockstep.graph_node import GraphNode, Handshake, start_blockers  # noqa: E402
 from quad_msgs_py.lockstep.ticks import TickSchedule  # noqa: E402
 from quad_msgs_py.lockstep.runner import StopSignals, spin_until_finished  # noqa: E402
 from quad_msgs_py.run_status import ABORTED, DONE, EXIT_CODES  # noqa: E402
@@ -68,13 +68,12 @@ class RingNode(GraphNode):
     PARAMETERS = ()
 
     def __init__(self, name: str, ticks: int, schedule: TickSchedule, expect_recorder: bool) -> None:
-        self.READS_CLOCK = name != SIMULATOR
         self.schedule, self._ticks, self._expect_recorder = schedule, ticks, expect_recorder
         self._k, self._started, self._next_ref = 0, None, 0  # _k: triggers so far = the tick
         super().__init__(name, self.PARAMETERS)
         self._out = {t.name: self.publisher(t) for t in GRAPH_TOPICS if t.publisher == name}
         for topic in GRAPH_TOPICS:  # the graph's subscriptions of this node
-            if name in topic.subscribers and topic is not CLOCK:
+            if name in topic.subscribers:
                 self.subscribe(topic, getattr(self, f"_on_{topic.name.rsplit('/', 1)[1]}", lambda data: None))
         if name == SIMULATOR:
             self._timer = self.create_timer(0.02, self._try_start)
@@ -91,9 +90,6 @@ class RingNode(GraphNode):
             return Handshake(self, on_report=lambda *args: self._try_start())
         return Handshake(self, final_values=lambda: {}, on_end=lambda status: setattr(self, "finished", True))
 
-    def reads_clock_input(self) -> bool:
-        return self.get_name() == TRAJECTORY_GENERATOR
-
     # -- the ring
     def _tick(self) -> None:
         self._send(CLOCK, self._k)
@@ -108,19 +104,15 @@ class RingNode(GraphNode):
         self._tick()
         self._send(ACCEL_TRUE, self._k - 1)
 
-    def on_clock(self, stamp: int) -> None:  # trajectory generator: one position tick ahead
-        if self.get_name() != TRAJECTORY_GENERATOR:
-            return
-        while self._next_ref <= self._k + 1:
-            self._send(REFERENCE, self._next_ref)
-            self._next_ref += self.schedule.decimation
-        self._k += 1
-
     def _on_odom(self, data: bytes) -> None:
         k = self._k
         position_tick = self.schedule.is_position_tick(k)
         self._k += 1
-        if self.get_name() == "position_controller" and position_tick:
+        if self.get_name() == TRAJECTORY_GENERATOR:  # one position tick ahead
+            while self._next_ref <= k + 1:
+                self._send(REFERENCE, self._next_ref)
+                self._next_ref += self.schedule.decimation
+        elif self.get_name() == "position_controller" and position_tick:
             for topic in (ACCEL_CMD, DELTA_HAT, MRAC_TELEMETRY):
                 self._send(topic, k)
         elif self.get_name() == "attitude_controller" and not position_tick:
@@ -189,8 +181,6 @@ def main() -> int:
         if args.composed and args.recorder:  # the recorder in this process too (-p recorder:bag:=DIR)
             from quad_bag.nodes.recorder_node import WALL_TIME, create_recorder
             recorder = [create_recorder(parameter_overrides=WALL_TIME)]
-        if args.composed:
-            share_clock(nodes + recorder)
         executor = EventsExecutor()
         for node in nodes + recorder:
             executor.add_node(node)

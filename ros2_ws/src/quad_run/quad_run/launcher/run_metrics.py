@@ -11,16 +11,18 @@ from typing import Any
 
 import numpy as np
 
-from quad_run.analysis.bag_series import series_from_bag
+from quad_run.analysis.bag_series import changes_from_bag, series_from_bag
 from quad_run.analysis.metrics import TimeSeries, run_metrics
 from quad_run.run_config import RunConfig
-from quad_bag.reader import BagError
+from quad_bag.reader import BagError, BagReader
 from quad_msgs_py.run_status import ABORTED, DONE
+from quad_msgs_py.topics import FOREIGN_PREFIX
 
 
 def offline_difference(series: TimeSeries, run: RunConfig) -> dict[str, float | None]:
     """Largest |graph - offline| of every signal of the series, against quad_run.offline.closed_loop run on
-    the same configuration for as many ticks (None where the lengths differ)."""
+    the same configuration for as many ticks (None where the lengths differ). ``run``'s schedule is
+    the changes the bag recorded (changes_from_bag: scheduled and live alike)."""
     from dataclasses import fields, replace
 
     from quad_run.offline.closed_loop import ClosedLoop
@@ -37,29 +39,33 @@ def offline_difference(series: TimeSeries, run: RunConfig) -> dict[str, float | 
 def run_metrics_from_status(run: RunConfig, status: dict | None, bag: Path | None, died: str | None,
                             stop_signal: int, check_offline: bool = False) -> dict[str, Any]:
     """metrics.json of a graph run: quad_run.analysis.metrics.run_metrics of the bag's series when there is
-    a bag, with the status, ticks and wall time the simulator reported."""
+    a bag, with the status, ticks and wall time the simulator reported, and ``foreign``: the messages
+    on graph topics the recorder kept apart as not the graph's, per topic (quad_bag.screen)."""
     if status is None:
         reason = died or (f"stopped by signal {stop_signal}" if stop_signal else "the simulator wrote no status")
         status = {"status": ABORTED, "reason": reason, "ticks": 0, "wall_s": 0.0, "published": {}, "reported": False}
     elif died:
         status = {**status, "status": ABORTED if status["status"] == DONE else status["status"],
                   "reason": f"{died}; {status['reason']}"}
-    series, bag_error = TimeSeries.allocate(0, 0), None
+    series, bag_error, foreign = TimeSeries.allocate(0, 0), None, {}
     if bag is not None:
         try:
-            series = series_from_bag(bag, run)
+            reader = BagReader(bag)
+            series = series_from_bag(reader, run)
+            foreign = {t[len(FOREIGN_PREFIX):]: n for t, n in reader.counts().items() if t.startswith(FOREIGN_PREFIX + "/")}
         except (BagError, ValueError) as exc:
             bag_error = str(exc)
     metrics = run_metrics(series, run, status["status"], status["reason"], status["wall_s"])
     if bag_error:
         metrics["bag_error"] = bag_error
     if check_offline:
-        metrics["offline_difference"] = offline_difference(series, run) if len(series.t) else None
+        flown = run.with_schedule(changes_from_bag(bag)) if bag is not None and not bag_error else run
+        metrics["offline_difference"] = offline_difference(series, flown) if len(series.t) else None
     ticks = status["ticks"]
     if status.get("reported") is False:  # the simulator reported nothing: the ticks the bag holds
         ticks = len(series.t)
     metrics.update(ticks=ticks, duration_s=ticks / run.rates.attitude_rate,
                    rtf=status.get("rtf"), wall_s=status["wall_s"], bag=str(bag) if bag else None,
                    published=status["published"], rejected=status.get("rejected", 0),
-                   intrusions=status.get("intrusions", 0))
+                   intrusions=status.get("intrusions", 0), foreign=foreign)
     return metrics

@@ -52,14 +52,13 @@ class SimulatorNodeParams:
     expect_nodes: tuple[str, ...] = field(default_factory=tuple)
     final_timeout: float = spec(3.0, exclusive_minimum=0.0, unit="s")  # wait for the nodes' final counts
     progress_period: float = spec(1.0, exclusive_minimum=0.0, unit="s")  # progress on /diagnostics and stderr
-    status_file: str = spec("")  # write the final run status here as JSON ("" = nowhere)
+    status_file: str = spec("", output=True)  # write the final run status here as JSON ("" = nowhere)
 
 
 class SimulatorNode(GraphNode):
     """The plant in the loop; ``finished`` once the final run status is out."""
 
     PARAMETERS = (SimulatorParams, LockstepRates, SimulatorNodeParams)
-    READS_CLOCK = False  # it publishes /clock and sets its own (and, composed, every node's) clock
 
     @classmethod
     def warm_up(cls, params: Sequence[Any]) -> None:
@@ -133,8 +132,8 @@ class SimulatorNode(GraphNode):
     # -- the lockstep
     def _publish_tick(self) -> None:
         self.stamp = stamp = codecs.stamp_ns(self.sim.t)
+        self.tick_boundary(stamp)
         self._clock_pub.publish(self._clock_enc.encode(stamp))
-        self.sim_clock.set(stamp)
         self._odom.publish(self._odom_enc.encode(stamp, self.sim.sensed))
         if self.sim.disturbed:
             self._odom_true.publish(self._odom_true_enc.encode(stamp, self.sim.state))
