@@ -206,6 +206,39 @@ def test_ctrl_c_stops_everything_and_the_bag_is_closed(tmp_path):
     assert_gone([p.pid for p in children])
 
 
+# The launcher's stderr line after which Ctrl-C lands in each phase of its start: importing (none),
+# validating the config and compiling the kernels, and the nodes' own imports and start-up.
+START_PHASES = (None, "[launch] config ", "[launch] one process per node")
+
+
+@pytest.mark.parametrize("after", START_PHASES, ids=["importing", "preparing", "nodes-starting"])
+def test_ctrl_c_at_any_moment_of_the_start_is_one_line_and_exit_130(tmp_path, after):
+    proc = start("--duration", "60", "--out", str(tmp_path / "out"))
+    lines = []
+    try:
+        if after is not None:
+            for line in proc.stderr:  # the phase begins when the launcher says so
+                lines.append(line)
+                if line.startswith(after):
+                    break
+        children = descendants(proc)
+        proc.send_signal(signal.SIGINT)
+        for child in children:  # a terminal's Ctrl-C reaches the whole process group
+            try:
+                child.send_signal(signal.SIGINT)
+            except psutil.NoSuchProcess:
+                pass
+        _, err = proc.communicate(timeout=900)  # a hang guard only
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    err = "".join(lines) + err
+    # 130, or killed by SIGINT before Python's own handler existed (a shell shows both as 130)
+    assert proc.returncode in (128 + signal.SIGINT, -signal.SIGINT), err[-3000:]
+    assert "Traceback" not in err and 'File "' not in err, err[-3000:]
+    assert_gone([p.pid for p in children])
+
+
 def test_even_a_killed_launcher_leaves_no_process_and_its_graph_says_it_was_interrupted(tmp_path):
     out = tmp_path / "orphans"
     # 600 s of sim time: 600,000 ticks, far beyond the few hundred the graph flies until its runner

@@ -23,6 +23,10 @@ from __future__ import annotations
 import os
 import sys
 
+if __name__ == "__main__":  # its own process: Ctrl-C while the imports below load is one line, exit 130
+    from quad_msgs_py.early_signals import install
+    install()
+
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 os.environ.setdefault("ROS_DISTRO", "jazzy")
 

@@ -47,6 +47,10 @@ import tempfile
 import time
 from pathlib import Path
 
+from quad_msgs_py.early_signals import install
+
+install("launch.py")  # before the heavy imports (the console script's first moment; scripts/launch.py's is earlier)
+
 from quad_run.paths import DEFAULT_CONFIG, RUNS_DIR  # noqa: E402
 from quad_run.launcher.domain import DOMAIN_RANGE, DomainBusy, DomainLease  # noqa: E402
 from quad_run.launcher.graph import (DISCOVERY_RANGES, NODE_MODULES, check_namespace, child_environment,  # noqa: E402

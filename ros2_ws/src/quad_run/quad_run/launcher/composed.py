@@ -11,6 +11,10 @@ simulator's (0 done, 1 diverged, 3 aborted), 2 for an invalid parameter.
 from __future__ import annotations
 
 import sys
+
+if __name__ == "__main__":  # its own process: Ctrl-C while the imports below load is one line, exit 130
+    from quad_msgs_py.early_signals import install
+    install()
 from pathlib import Path
 
 import quad_msgs_py.lockstep  # noqa: E402,F401  (sets AMENT_PREFIX_PATH / ROS_DISTRO before rclpy)

@@ -1,0 +1,27 @@
+"""Ctrl-C or SIGTERM before a process has set up its own handling: one line and exit 128 + N.
+
+Python raises KeyboardInterrupt wherever a SIGINT lands, so one that came while the launcher or a
+node was still importing (their first second) ended in a traceback. :func:`install` runs first in
+the launcher and in every node's module (it imports nothing but ``signal`` and ``sys``); the
+process's own handlers (quad_msgs_py.lockstep.runner, the launcher's) replace it once there is
+something to stop cleanly. Until then there is nothing to close, and the process ends at once
+(``os._exit``): an exception raised from the handler would unwind through whatever was running,
+numba's compiler included, and print its traceback.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import sys
+
+
+def install(command: str = "") -> None:
+    """``command``: what the line names (default: the program, ``simulator_node.py``)."""
+    command = command or os.path.basename(sys.argv[0])
+    def stop(number: int, frame: object) -> None:
+        print(f"{command}: interrupted by {signal.Signals(number).name} before it started", file=sys.stderr,
+              flush=True)
+        os._exit(128 + number)
+
+    for number in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(number, stop)
