@@ -326,7 +326,7 @@ def test_a_strangers_flood_beyond_the_history_depth_never_pushes_a_genuine_input
     try:
         assert flooder.stdout.readline() == "acked\n"  # every message is in the node's queue (or was dropped)
         g.pub[ODOM.name].publish(good(ODOM.name, 0))
-        g.spin_until(lambda: node.rejected == n)
+        g.spin_until(lambda: node.rejected >= n)  # every foreign one (and any other a shared domain brought)
         g.spin_until(lambda: g.got[ACCEL_CMD.name])
         assert codecs.stamp_of(g.got[ACCEL_CMD.name][0]) == 0
     finally:
@@ -501,7 +501,7 @@ def rejections(run: Run) -> list[tuple[str, str, str]]:
     out = []
     for m in BagReader(run.out / "bag").decoded([DIAGNOSTICS.name]):
         for s in m.message.status:
-            if s.level == 1:
+            if s.level == 1 and s.name.endswith("/inputs"):
                 values = {kv.key: kv.value for kv in s.values}
                 out.append((values["node"], values["topic"], values["reason"]))
     return out
@@ -512,7 +512,7 @@ def test_the_intruded_run_goes_on_and_its_own_messages_equal_the_clean_run(intru
     m = run.metrics()
     assert m["status"] == "done" and m["ticks"] == round(DURATION * 1000)
     assert all(n >= 1 for n in sent.values()), sent
-    assert m["rejected"] > 0 and m["intrusions"] == 0  # counted (the run was told to tolerate them)
+    assert m["rejected"] > 0 and m["intrusions"] > 0  # counted: its messages, its publishers (the run was told to tolerate them)
     assert all(n >= 1 for n in sent.values()), sent
     ours, reference = bag_messages(run.out / "bag"), bag_messages(clean.out / "bag")
     kept_apart = {t for t in ours if t.startswith(FOREIGN_PREFIX + "/")}
@@ -595,3 +595,109 @@ def test_a_different_message_for_a_waiting_or_computed_tick_is_a_conflict_and_a_
     with pytest.raises(Rejected) as copy:
         inputs.offer(REFERENCE.name, ref)
     assert not isinstance(copy.value, Conflict) and "computed already" in str(copy.value)
+
+
+def intrusion_problems(bag) -> list[str]:
+    """The ``problem`` of every intrusion report on the bag's /diagnostics."""
+    return [codecs.status_values(s)["problem"] for msg in BagReader(bag).decoded([DIAGNOSTICS.name])
+            for s in msg.message.status if s.name.endswith("/intrusions")]
+
+
+def test_a_stranger_under_a_nodes_name_is_named_as_foreign_and_the_run_starts_without_it(tmp_path):
+    """A node called position_controller, not started by the launcher, whose /quad/odom subscription
+    never matches (it asks for transient_local): it used to hold the start until the discovery
+    timeout. Membership is by the signed handshake: the run starts, flies, and names it."""
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+    from quad_run.intruders import PROBE, Probe
+    from quad_msgs_py.run_token import RUN_TOKEN_ENV, new_token
+    lease = DomainLease()
+    context = Context()
+    rclpy.init(context=context, domain_id=lease.id)
+    try:
+        impostor = rclpy.create_node("position_controller", context=context)
+        never = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        impostor.create_subscription(message_class(ODOM.type), ODOM.name, lambda data: None, never, raw=True)
+        token, out = new_token(), tmp_path / "run"
+        probe = Probe(lease.id, token, out)  # tick 0 waits until the impostor sees the graph's odometry
+        run = Run(out, "--duration", "1.0", "--domain-id", str(lease.id), "--set", f"simulator.expect_nodes=[{PROBE}]",
+                  "--set", "simulator.progress_period=0.05", "--set", "simulator.discovery_timeout=900",
+                  env={**os.environ, "QUAD_MRAC_DOMAIN_LOCKS": str(tmp_path / "locks"), RUN_TOKEN_ENV: token})
+        while not impostor.count_publishers(ODOM.name) and run.proc.poll() is None:
+            time.sleep(0.01)
+        probe.ready()
+        code = run.wait()
+        probe.close()
+        impostor.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+        lease.release()
+    m = run.metrics()
+    assert m["status"] == "done" and m["ticks"] == 1000, m["reason"]
+    assert code == 1 and m["intrusions"] >= 1  # flagged, as every intrusion
+    problems = intrusion_problems(run.out / "bag")
+    assert any(re.search(r"foreign node under the run's name: node 'position_controller' gid [0-9a-f]{24} "
+                         r"\(subscription on /quad/odom\)", p) for p in problems), problems
+
+
+def test_a_replay_of_an_earlier_runs_handshake_with_the_same_token_neither_delays_nor_changes_the_run(tmp_path):
+    """The user's one QUAD_MRAC_RUN_TOKEN in two runs: a stranger records the first run's signed
+    handshake and replays it, over and over, into the second. Before the per-run nonce it kept the
+    second from ever starting (its counters ran ahead of the genuine ones); now every replayed
+    message is from another run: refused, counted, and the run flies as it would alone."""
+    import threading
+    from rclpy.executors import SingleThreadedExecutor
+    from quad_msgs_py.run_token import RUN_TOKEN_ENV, new_token
+    DiagnosticStatus = message_class(GRAPH_STATUS.type)
+    lease = DomainLease()
+    token = new_token()
+    env = {**os.environ, "QUAD_MRAC_DOMAIN_LOCKS": str(tmp_path / "locks"), RUN_TOKEN_ENV: token}
+    context = Context()
+    rclpy.init(context=context, domain_id=lease.id)
+    try:
+        node = rclpy.create_node("replayer", context=context)
+        heard: list = []
+        node.create_subscription(DiagnosticStatus, GRAPH_STATUS.name, heard.append, rclpy_qos(HANDSHAKE_QOS))
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        first = Run(tmp_path / "first", "--duration", "0.3", "--domain-id", str(lease.id), env=env)
+        while first.proc.poll() is None:
+            executor.spin_once(timeout_sec=0.05)
+        assert first.wait() == 0, first.stderr[-3000:]
+        recorded = list(heard)
+        assert any(m.name == SIMULATOR and m.message == "running" for m in recorded)
+        replay = node.create_publisher(DiagnosticStatus, GRAPH_STATUS.name, rclpy_qos(HANDSHAKE_QOS))  # only now
+        second = Run(tmp_path / "second", "--duration", "0.3", "--domain-id", str(lease.id), env=env)
+        stop = threading.Event()
+
+        def replaying() -> None:
+            while not stop.is_set():
+                for message in recorded:
+                    replay.publish(message)
+                stop.wait(0.01)
+        thread = threading.Thread(target=replaying)
+        thread.start()
+        try:
+            code = second.wait()
+        finally:
+            stop.set()
+            thread.join()
+        node.destroy_node()
+    finally:
+        rclpy.shutdown(context=context)
+        lease.release()
+    m = second.metrics()
+    assert m["status"] == "done" and m["ticks"] == 300, m["reason"]
+    assert code == 1 and m["intrusions"] > 0  # flagged, as every intrusion
+    reports = intrusion_problems(second.out / "bag")
+    assert reports and all(p.startswith("from another run") for p in reports), set(reports)
+
+
+def test_a_strangers_clock_one_tick_ahead_moves_no_nodes_time_and_the_bag_keeps_the_graphs_clock(tmp_path):
+    """A /clock 1 ms ahead of the simulator's on every tick used to make the trajectory generator stamp
+    its references by it, stall and abort the run. No node reads /clock: the run ends done with
+    every message, the stranger is named, and the bag's /clock is the graph's, every tick once."""
+    r = intruder_case("clock-ahead", tmp_path / "ahead")
+    assert r["status"] == "done" and r["ticks"] == 500 and not r["bag_missing"] and r["sent"] > 100, r
+    assert r["exit_code"] == 1 and r["foreign"].get(CLOCK.name, 0) >= r["sent"]  # flagged, kept apart
+    clock = BagReader(tmp_path / "ahead" / "bag").stacked(CLOCK.name)
+    assert codecs.stamp_rows(clock.data).tolist() == [k * MS for k in range(500)]

@@ -222,12 +222,7 @@ def test_ctrl_c_at_any_moment_of_the_start_is_one_line_and_exit_130(tmp_path, af
                 if line.startswith(after):
                     break
         children = descendants(proc)
-        proc.send_signal(signal.SIGINT)
-        for child in children:  # a terminal's Ctrl-C reaches the whole process group
-            try:
-                child.send_signal(signal.SIGINT)
-            except psutil.NoSuchProcess:
-                pass
+        proc.send_signal(signal.SIGINT)  # a terminal's Ctrl-C: the nodes run in sessions of their own
         _, err = proc.communicate(timeout=900)  # a hang guard only
     finally:
         if proc.poll() is None:
@@ -498,6 +493,7 @@ def test_a_live_change_from_a_client_is_recorded_at_its_tick_and_flies_again_off
     probe = Probe(domain, token, out)  # tick 0 waits for it, and it for the client to see the service
     run = Run(out, "--duration", str(duration), "--domain-id", str(domain), "--check-offline",
               "--set", "simulator.progress_period=0.05", "--set", f"simulator.expect_nodes=[{PROBE}]",
+              "--set", "simulator.discovery_timeout=900",  # a hang guard: tick 0 waits for the probe, an event
               *(["--composed"] if layout == "composed" else []),
               env={**os.environ, "QUAD_MRAC_DOMAIN_LOCKS": str(tmp_path / "locks"), RUN_TOKEN_ENV: token})
     client_node = RclpyNode("live_client", context=ctx)
@@ -531,3 +527,27 @@ def test_a_live_change_from_a_client_is_recorded_at_its_tick_and_flies_again_off
     graph = series_from_bag(out / "bag", load_run_config(DEFAULT_CONFIG, duration=duration))
     again = np.load(tmp_path / "again" / "series.npz")
     assert np.array_equal(graph.u, again["u"]) and np.array_equal(graph.state, again["state"])
+
+
+def test_a_paused_recorder_holds_the_simulator_back_and_the_bag_loses_nothing(tmp_path):
+    """The recorder SIGSTOPped for a few seconds (a slow disk, a swapped-out process) while the graph
+    flies on: the simulator stops within RECORDER_WINDOW ticks of the bag and goes on once the
+    recorder does; the run ends done with every message in the bag. (The pause is pacing, not a
+    claim: on a loaded machine it is still more ticks than the window.)"""
+    from quad_run.faults import Run
+    run = Run(tmp_path / "paused", "--duration", "10", "--set", "simulator.progress_period=0.05")
+    recorder = None
+    try:
+        run.wait_for_tick(500)
+        recorder = run.child("recorder")
+        recorder.suspend()
+        time.sleep(4.0)
+    finally:
+        if recorder is not None:
+            recorder.resume()
+    assert run.wait() == 0, run.stderr[-3000:]
+    m = run.metrics()
+    assert m["status"] == "done" and m["ticks"] == 10_000 and "bag_missing" not in m
+    assert BagReader(run.out / "bag").counts()["/quad/odom"] == m["published"]["/quad/odom"] == 10_000
+    simulator = json.loads((run.out / "status.json").read_text())["nodes"]["simulator"]
+    assert int(simulator["flow_holds"]) > 0  # it did wait for the recorder

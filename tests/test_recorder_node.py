@@ -18,6 +18,7 @@ from builtin_interfaces.msg import Time  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rclpy.context import Context  # noqa: E402
+from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.duration import Duration  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
@@ -37,7 +38,11 @@ from quad_bag.nodes.recorder_node import create_recorder, from_rclpy  # noqa: E4
 from quad_bag.recorder_params import (PUBLISHER_QOS, RECORDER_QOS, FinalStatus,  # noqa: E402
                                       RecorderParams, default_bag_name, final_status, request_for, sim_log_time)
 
-TOPICS = {"/quad/odom": Odometry, "/quad/motor_cmd": JointState, "/clock": Clock}
+TOPICS = {"/quad/odom": Odometry, "/quad/sim/params": JointState, "/clock": Clock}
+# The test graph's tick: 1 s (tick k stamped k s), as the recorder is told, so that its screen
+# (quad_bag.screen) takes every message as the graph's
+ONE_SECOND_TICKS = ["-p", "attitude_rate:=1.0", "-p", "position_rate:=1.0"]
+ONE_SECOND_RATES = [Parameter("attitude_rate", value=1.0), Parameter("position_rate", value=1.0)]
 PUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
 
 
@@ -106,7 +111,7 @@ def _message(topic: str, k: int):
         m.header.stamp.sec, m.header.frame_id, m.child_frame_id = k, "world", "base_link"
         m.pose.pose.position.x = 0.5 * k
         return m
-    if topic == "/quad/motor_cmd":  # empty velocity/effort: the wire format rosbags must accept
+    if topic == "/quad/sim/params":  # empty velocity/effort: the wire format rosbags must accept
         m = JointState(name=["rotor_1"], position=[float(k)])
         m.header.stamp.sec = k
         return m
@@ -188,7 +193,7 @@ def in_process(tmp_path: Path, domain: int, ticks: int, **params):
     graph = Graph(domain)
     try:
         recorder = create_recorder(RecorderParams(bag=str(tmp_path / "bag"), discovery_period=0.02, **params),
-                                   context=graph.context)
+                                   context=graph.context, parameter_overrides=ONE_SECOND_RATES)
         graph.executor.add_node(recorder)
         graph.wait_for_recorder()
         for _ in range(ticks):
@@ -210,13 +215,13 @@ def test_log_times_are_sim_times_or_on_request_wall_receive_times(tmp_path, log_
     try:
         recorder = create_recorder(RecorderParams(bag=str(tmp_path / "bag"), discovery_period=0.02,
                                                   log_time=log_time, extra_topics=("/quad/extra/*",)),
-                                   context=graph.context)
+                                   context=graph.context, parameter_overrides=ONE_SECOND_RATES)
         graph.executor.add_node(recorder)
         graph.wait_for_recorder()
         assert graph.spin_until(lambda: note.get_subscription_count() >= 1, 20.0)
         before = time.time_ns()
         for k in range(5):
-            graph.publish_tick()  # odom, motor_cmd, clock stamped k s
+            graph.publish_tick()  # odom, sim params, clock stamped k s
             assert graph.spin_until(lambda: recorder.counts.get("/clock", 0) == k + 1, 10.0)
             note.publish(String(data=str(k)))
             assert graph.spin_until(lambda: recorder.counts.get("/quad/extra/note", 0) == k + 1, 10.0)
@@ -287,7 +292,7 @@ def test_recorder_refuses_to_overwrite_a_bag(tmp_path, ros_domain):
 def _start_recorder(bag: Path, domain: int, *ros_args: str) -> subprocess.Popen:
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     return subprocess.Popen([sys.executable, "-m", "quad_bag.nodes.recorder_node", "--ros-args",
-                             "-p", f"bag:={bag}", "-p", "discovery_period:=0.02", *ros_args],
+                             "-p", f"bag:={bag}", "-p", "discovery_period:=0.02", *ONE_SECOND_TICKS, *ros_args],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 

@@ -45,6 +45,7 @@ class Screen:
 
     schedule: TickSchedule
     participants: frozenset[str]
+    ticks: int | None = None  # the run's ticks, once the simulator said (its ``running``): nothing is later
     _filed: dict[str, _Filed] = field(default_factory=dict)
 
     def check(self, topic: str, data: bytes) -> None:
@@ -59,6 +60,8 @@ class Screen:
             stamp = stamp_of(data, spec.stamp_at)
         else:
             raise Rejected(topic, f"{len(data)} bytes: too short for a stamp", -1)
+        if self.ticks is not None and stamp > self.schedule.stamp(self.ticks - 1 + spec.ahead):
+            raise Rejected(topic, f"stamped {stamp} ns, after the run's last tick", stamp)
         key = topic
         if topic == PARAMETER_EVENTS.name:
             node = event_order(data)[1].rstrip(b"\0").decode(errors="replace").lstrip("/")

@@ -6,13 +6,18 @@ the launcher and in every node's module (it imports nothing but ``signal`` and `
 process's own handlers (quad_msgs_py.lockstep.runner, the launcher's) replace it once there is
 something to stop cleanly. Until then there is nothing to close, and the process ends at once
 (``os._exit``): an exception raised from the handler would unwind through whatever was running,
-numba's compiler included, and print its traceback.
+numba's compiler included, and print its traceback. A process the launcher started says on stdout
+(:data:`HANDLED`) that its handler is in place; before that line (Python's own start-up, its
+packages' ``__init__``) the launcher stops it with SIGKILL, which prints nothing.
 """
 from __future__ import annotations
 
 import os
 import signal
 import sys
+
+LAUNCHED_BY = "QUAD_MRAC_LAUNCHER_PID"  # set by the launcher for its children
+HANDLED = "[early_signals] handled"  # a launched process's first line: its signals are handled
 
 
 def install(command: str = "") -> None:
@@ -25,3 +30,5 @@ def install(command: str = "") -> None:
 
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, stop)
+    if os.environ.get(LAUNCHED_BY):
+        print(HANDLED, flush=True)

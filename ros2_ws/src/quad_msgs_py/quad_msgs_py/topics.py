@@ -61,6 +61,10 @@ GRAPH_READER_QOS = QosProfile(reliability="reliable", history="keep_all", depth=
 # The handshake: transient_local, so a node that joins late still gets the last report of every
 # other node (keep_last 1 per writer would suffice; a few more cost nothing).
 HANDSHAKE_QOS = QosProfile(reliability="reliable", history="keep_last", depth=10, durability="transient_local")
+# Every node's subscription to the handshake: keep-all, as GRAPH_READER_QOS and for the same reason: a
+# stranger's flood of handshake messages (a replay of another run's) pushed a genuine `ready` out of a
+# keep-last 10 reader, and as `ready` is sent again only when it changes, the run never started.
+HANDSHAKE_READER_QOS = QosProfile(reliability="reliable", history="keep_all", depth=0, durability="transient_local")
 
 
 # How often the graph's own publisher sends a topic (Topic.cadence): what the recorder holds a message
@@ -80,6 +84,7 @@ class Topic:
     # (4: the header.stamp, or Clock.clock, right after the CDR encapsulation)
     stamp_at: int = 4
     cadence: str = EVERY_TICK  # EVERY_TICK | EVERY_POSITION_TICK | GROWING | UNSTAMPED
+    ahead: int = 0  # ticks its messages run ahead of the tick that sends them (the last is tick n - 1 + ahead)
 
 
 # /clock is an output for outside tools (rclpy's TimeSource, bag players): no node of the graph
@@ -89,7 +94,7 @@ CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", SIMULATOR, ())
 ODOM = Topic("/quad/odom", "nav_msgs/msg/Odometry", SIMULATOR,
              (TRAJECTORY_GENERATOR, POSITION_CONTROLLER, FLATNESS_CONVERTER, ATTITUDE_CONTROLLER))
 REFERENCE = Topic("/quad/reference", "trajectory_msgs/msg/MultiDOFJointTrajectory", TRAJECTORY_GENERATOR,
-                  (POSITION_CONTROLLER, FLATNESS_CONVERTER), cadence=EVERY_POSITION_TICK)
+                  (POSITION_CONTROLLER, FLATNESS_CONVERTER), cadence=EVERY_POSITION_TICK, ahead=1)
 ACCEL_CMD = Topic("/quad/accel_cmd", "geometry_msgs/msg/AccelStamped", POSITION_CONTROLLER,
                   (FLATNESS_CONVERTER,), cadence=EVERY_POSITION_TICK)
 ATTITUDE_CMD = Topic("/quad/attitude_cmd", "sensor_msgs/msg/JointState", FLATNESS_CONVERTER,
@@ -134,6 +139,15 @@ recorder of ``/quad/*``, ``/clock`` and ``/diagnostics`` leaves it out."""
 FOREIGN_PREFIX = "/foreign"
 """A message on a graph topic that is not the graph's own goes into the bag under this prefix
 (``/foreign/quad/odom``), so the topic's own series reads exactly as the graph flew (quad_bag.screen)."""
+
+
+RECORDED = Topic("/lockstep/recorded", "diagnostic_msgs/msg/DiagnosticStatus", RECORDER, (SIMULATOR,))
+"""The recorder's flow control (ours): every RECORDED_EVERY ticks of /quad/odom it has written, a
+signed status ``recorded`` with ``tick`` = that tick; the simulator never publishes tick k while
+the newest tick acknowledged is older than k - RECORDER_WINDOW (a recorder in the simulator's own
+process writes as the messages are delivered, and is not waited for). Not recorded."""
+RECORDED_EVERY = 50  # [ticks]
+RECORDER_WINDOW = 250  # [ticks]: well under HISTORY_DEPTH, so no writer drops a sample the recorder lacks
 
 
 def in_namespace(name: str, namespace: str) -> str:

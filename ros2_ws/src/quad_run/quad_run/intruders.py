@@ -28,6 +28,7 @@ from quad_msgs_py import codecs
 from quad_msgs_py.run_status import DONE, RunStatus
 from quad_msgs_py.lockstep import handshake as hs
 from quad_msgs_py.lockstep.graph_node import endpoint_counts, rclpy_qos
+from quad_msgs_py.lockstep.membership import PARTICIPANT, OwnParticipant
 from quad_msgs_py.run_token import RUN_NONCE_FILE, RUN_TOKEN_ENV, RunToken, new_token
 from quad_msgs_py.validation import CHECKS
 from quad_msgs_py.topics import (ACCEL_CMD, CLOCK, CONTROL_NODES, DIAGNOSTICS, GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS,
@@ -36,7 +37,7 @@ from quad_run.faults import Run
 
 MS = 1_000_000  # one tick of the 1 kHz lockstep [ns]
 PROBE = "probe"
-INTRUDER_CASES = ("forged-status", "conflict", "clock-burst", "foreign-topic")
+INTRUDER_CASES = ("forged-status", "conflict", "clock-burst", "clock-ahead", "foreign-topic")
 BURST = 3000  # future-stamped /clock messages of the clock-burst case (issue 10: ~3,000 in ~1 s)
 FOREIGN_TOPIC = "/quad/odom_typo"
 DISCOVERY_GUARD = 300.0  # s: the run waits on the probe (an event); the timeout only guards a hang
@@ -134,14 +135,19 @@ class Probe:
         self.pub = self.node.create_publisher(message_class(GRAPH_STATUS.type), GRAPH_STATUS.name,
                                               rclpy_qos(HANDSHAKE_QOS))
         self.key, self.out = token, out
+        self.participant = OwnParticipant(self.node)
         self.token: RunToken | None = None
         self.sent = False
 
     def ready(self) -> None:
-        """Once the launcher wrote the run's nonce (it does before it starts any node)."""
+        """Once the launcher wrote the run's nonce (it does before it starts any node), and the
+        graph shows its participant (quad_msgs_py.lockstep.membership)."""
         if self.token is None:
             self.token = RunToken(self.key, (self.out / RUN_NONCE_FILE).read_text().strip())
-        self.pub.publish(self.token.sign(codecs.new_status(PROBE, hs.READY, {})))
+        participant = self.participant.find()
+        while not participant:  # its own publisher: the local graph shows it at once
+            participant = self.participant.find()
+        self.pub.publish(self.token.sign(codecs.new_status(PROBE, hs.READY, {PARTICIPANT: participant})))
         self.sent = True
 
     def close(self) -> None:
@@ -177,6 +183,8 @@ class Stranger(Foreign):
       run status on /diagnostics (done, 10 messages per topic);
     - ``conflict``: one /quad/accel_cmd stamped for the next position tick but one, values of its own;
     - ``clock-burst``: BURST /clock messages stamped far in the future, as fast as it can;
+    - ``clock-ahead``: on every odometry of the graph from then on, the /clock of the next tick (it
+      follows the odometry: its own /clock would echo back to it);
     - ``foreign-topic``: a /quad/odom_typo message on every /clock from then on."""
 
     def __init__(self, domain: int, case: str) -> None:
@@ -184,6 +192,8 @@ class Stranger(Foreign):
             raise ValueError(f"unknown intruder case {case!r}; cases: {', '.join(INTRUDER_CASES)}")
         super().__init__(domain, "stranger")
         self.case, self.done, self.sent = case, False, 0
+        if case == "clock-ahead":
+            self.node.create_subscription(message_class(ODOM.type), ODOM.name, self._on_odom, self.qos, raw=True)
         self.running: list[Any] = []
         self.status = self.node.create_publisher(message_class(GRAPH_STATUS.type), GRAPH_STATUS.name,
                                                  rclpy_qos(HANDSHAKE_QOS))
@@ -197,6 +207,12 @@ class Stranger(Foreign):
         if msg.message == hs.RUNNING and msg.name == SIMULATOR:
             self.running.append(msg)
 
+    def _on_odom(self, data: bytes) -> None:
+        k = round(codecs.stamp_of(data) / MS)
+        if 100 <= k < 10**8:
+            self.clock.publish(codecs.ClockEncoder().encode((k + 1) * MS))
+            self.sent += 1
+
     def _on_clock(self, data: bytes) -> None:
         if len(data) < 12:
             return
@@ -206,6 +222,7 @@ class Stranger(Foreign):
         if self.case == "foreign-topic":
             self.typo.publish(codecs.OdometryEncoder().encode(k * MS, np.zeros(12)))
             self.sent += 1
+
         if self.done:
             return
         self.done = True

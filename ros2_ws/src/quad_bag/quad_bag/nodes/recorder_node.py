@@ -42,18 +42,21 @@ from rclpy.qos import QoSProfile  # noqa: E402
 from quad_msgs_py.lockstep import local_bus  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 
-from quad_msgs_py.lockstep.graph_node import Handshake, foreign_publishers, rclpy_qos, ros_name  # noqa: E402
+from quad_msgs_py.lockstep.graph_node import (Handshake, foreign_publishers, rclpy_qos, ros_name,  # noqa: E402
+                                              signed_members)
 from quad_msgs_py.lockstep.ticks import TickSchedule  # noqa: E402
 from quad_msgs_py.rates import LockstepRates  # noqa: E402
 from quad_msgs_py.validation import Conflict, Rejected  # noqa: E402
-from quad_msgs_py.lockstep.handshake import ABORT, CLOSED, PUBLISHED, RECORDS  # noqa: E402
+from quad_msgs_py.lockstep.handshake import ABORT, CLOSED, PUBLISHED, RECORDS, RUNNING  # noqa: E402
 from quad_msgs_py.lockstep.ros_parameters import CheckedParameters, declare_parameters  # noqa: E402
 from quad_msgs_py.lockstep.runner import run_node  # noqa: E402
 from quad_msgs_py.parameters import ConfigError, flatten  # noqa: E402
 from quad_msgs_py.run_status import EXIT_DISK_FULL, EXIT_FAILED, disk_full  # noqa: E402
 from quad_msgs_py.run_token import RunToken  # noqa: E402
-from quad_msgs_py.topics import (CLOCK, DIAGNOSTICS, GRAPH_TOPICS, NODE_NAMES, PARAMETER_EVENTS, RECORDER,  # noqa: E402
-                                 QosProfile, graph_name, message_class)
+from quad_msgs_py.codecs import new_status, stamp_of  # noqa: E402
+from quad_msgs_py.topics import (CLOCK, DIAGNOSTICS, GRAPH_QOS, GRAPH_TOPICS, NODE_NAMES, ODOM, PARAMETER_EVENTS,  # noqa: E402
+                                 RECORDED, RECORDED_EVERY, RECORDER, SIMULATOR, QosProfile, graph_name,
+                                 message_class)
 from quad_bag.reader import BagError  # noqa: E402
 from quad_bag.screen import Screen, foreign_topic  # noqa: E402
 from quad_bag.writer import BagWriter  # noqa: E402
@@ -115,12 +118,15 @@ class RecorderNode(CheckedParameters, Node):
         self.create_subscription(DiagnosticArray, ros_name(self, DIAGNOSTICS), self._on_status, rclpy_qos(RECORDER_QOS))
         if self._sim_time and not self.params.selects(CLOCK.name):  # not recorded, still the time source
             self._subscribe(CLOCK.name, ros_name(self, CLOCK), CLOCK.type, self._on_clock, RECORDER_QOS)
+        self._recorded_pub = self.create_publisher(message_class(RECORDED.type), ros_name(self, RECORDED),
+                                                   rclpy_qos(GRAPH_QOS))
+        self._acked = -RECORDED_EVERY  # the newest /quad/odom tick acknowledged on /lockstep/recorded
         self._poll_timer = self.create_timer(self.params.discovery_period, self.discover, clock=self._steady)
         self.discover()
         # reports its subscriptions' matching, so that tick 0 waits until they see every publisher
         records = ",".join(t.name for t in GRAPH_TOPICS if self.params.selects(t.name))
         self.handshake = Handshake(self, ready_values={RECORDS: records}, token=self.run_token,
-                                   on_intrusion=self._intrusion)
+                                   on_intrusion=self._intrusion, on_report=self._on_report)
         self.get_logger().info(f"recording into {self.bag_path}")
 
     @property
@@ -216,7 +222,8 @@ class RecorderNode(CheckedParameters, Node):
         self.get_logger().warning(f"kept apart as foreign ({self.foreign[topic]} on {topic} so far): {why}",
                                   throttle_duration_sec=1.0)
         if isinstance(why, Conflict):
-            foreign = ", ".join(foreign_publishers(self, topic)) or "none seen in the graph"
+            foreign = ", ".join(foreign_publishers(self, topic, signed=signed_members(self.handshake))) or \
+                "none seen in the graph"
             self.handshake.send(ABORT, {"reason": f"{RECORDER}: two different {topic} messages for one tick "
                                                   f"({why.reason}); foreign publishers on {topic}: {foreign}"})
         return True
@@ -240,7 +247,25 @@ class RecorderNode(CheckedParameters, Node):
                 unscreened(data)
         return on_screened
 
+    def _acknowledge(self, data: bytes) -> None:
+        """After writing /quad/odom: every RECORDED_EVERY ticks, tell the simulator how far the bag is."""
+        tick = self.screen.schedule.tick(stamp_of(data))
+        if tick - self._acked >= RECORDED_EVERY:
+            self._acked = tick
+            self._recorded_pub.publish(self.run_token.sign(new_status(RECORDER, "recorded", {"tick": tick})))
+
     def _unscreened_writer(self, topic: str) -> Callable[[bytes], None]:
+        if topic == ODOM.name:
+            write_odom = self._plain_writer(topic)
+
+            def on_odom(data: bytes) -> None:
+                write_odom(data)
+                if not self.finished:
+                    self._acknowledge(data)
+            return on_odom
+        return self._plain_writer(topic)
+
+    def _plain_writer(self, topic: str) -> Callable[[bytes], None]:
         write = self._write
         now = self._now
         if not self._sim_time:
@@ -276,6 +301,10 @@ class RecorderNode(CheckedParameters, Node):
         for timer in (self._poll_timer, self._drain_timer):
             if timer is not None:
                 timer.cancel()
+
+    def _on_report(self, name: str, phase: str, values: dict[str, str]) -> None:
+        if name == SIMULATOR and phase == RUNNING and "ticks" in values:
+            self.screen.ticks = int(values["ticks"])
 
     def _intrusion(self, topic: str, status: Any, problem: str) -> None:
         self.intrusions += 1

@@ -13,7 +13,7 @@ tick boundary (:meth:`GraphNode.tick_boundary`), with the changes its ``set_at``
 from __future__ import annotations
 
 import time
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 from rclpy.clock import Clock, ClockType
 from rclpy.duration import Duration
@@ -27,12 +27,12 @@ from quad_msgs_py import codecs, run_status, validation
 from quad_msgs_py.codecs import DiagnosticStatus, new_status, status_values
 from quad_msgs_py.run_token import RunToken, without_signature
 from quad_msgs_py.lockstep import handshake as hs
-from quad_msgs_py.lockstep import local_bus, parameter_events
+from quad_msgs_py.lockstep import local_bus, membership, parameter_events
 from quad_msgs_py.lockstep.ticks import TickInputs, TickSchedule
 from quad_msgs_py.lockstep.ros_parameters import CheckedParameters, declare_parameters
 from quad_msgs_py.parameters import ParameterSchedule, apply_changes, output_parameters, parse_entry
 from quad_msgs_py.topics import (CONTROL_NODES, DIAGNOSTICS, EVERY_NODE, GRAPH_QOS, GRAPH_READER_QOS, GRAPH_STATUS,
-                                 GRAPH_TOPICS, HANDSHAKE_QOS, PARAMETER_EVENTS, RECORDER, SIMULATOR, QosProfile, Topic,
+                                 GRAPH_TOPICS, HANDSHAKE_QOS, HANDSHAKE_READER_QOS, PARAMETER_EVENTS, RECORDER, SIMULATOR, QosProfile, Topic,
                                  graph_name, in_namespace, message_class)
 from quad_msgs_py.validation import Conflict, Rejected, rejection_message
 
@@ -80,32 +80,64 @@ def endpoint_counts(node: Node) -> dict[str, int]:
 PARTICIPANTS = (SIMULATOR, *CONTROL_NODES, RECORDER)
 
 
+def signed_members(handshake: "Handshake") -> set[tuple[str, str]] | None:
+    """The run's members as its signed ``ready`` reports name them (quad_msgs_py.lockstep.membership),
+    the simulator's own included; None in a run without a token (names alone count)."""
+    if not handshake.token.enabled:
+        return None
+    ready = {name: values for name, (phase, values) in handshake.reports.items() if phase == hs.READY}
+    return membership.members(ready) | {(handshake.node.get_name(), handshake.participant.find())}
+
+
 def start_blockers(node: Node, handshake: "Handshake", expect_recorder: bool,
                    expect_nodes: Sequence[str] = ()) -> list[str]:
     """What keeps the simulator ``node`` from starting tick 0 (handshake.start_blockers on the
     reports received, its own endpoints and the subscriptions the graph shows). Only the run's
-    participants' endpoints count: a stranger's, which may never match, cannot hold the start."""
-    reports = {name: values for name, (phase, values) in handshake.reports.items() if phase == hs.READY}
+    members' endpoints count (signed_members): a stranger's, which may never match, cannot hold the
+    start, even under one of the run's node names."""
+    signed = signed_members(handshake)
+    reports = {name: values for name, (phase, values) in handshake.reports.items()
+               if phase == hs.READY and (signed is None or values.get(membership.PARTICIPANT))}
     reports[node.get_name()] = {k: str(v) for k, v in endpoint_counts(node).items()}
     ours = {*PARTICIPANTS, *expect_nodes}
     bus = local_bus.active()
-    graph = {t.name: [i.node_name for i in node.get_subscriptions_info_by_topic(ros_name(node, t)) if i.node_name in ours]
+    graph = {t.name: [i.node_name for i in node.get_subscriptions_info_by_topic(ros_name(node, t))
+                      if membership.is_member(i, ours, signed)]
              + (bus.subscribers(t.name) if bus is not None else []) for t in GRAPH_TOPICS}
-    publishers = {t.name: sum(1 for i in node.get_publishers_info_by_topic(ros_name(node, t)) if i.node_name in ours)
-                  for t in GRAPH_TOPICS}
+    publishers = {t.name: sum(1 for i in node.get_publishers_info_by_topic(ros_name(node, t))
+                              if membership.is_member(i, ours, signed)) for t in GRAPH_TOPICS}
     return hs.start_blockers(reports, (*CONTROL_NODES, *expect_nodes), graph, expect_recorder, publishers)
 
 
-def foreign_publishers(node: Node, topic: str, ours: tuple[str, ...] = PARTICIPANTS) -> list[str]:
-    """The publishers the graph shows on the graph topic ``topic`` (under ``node``'s namespace) that are not the run's: a node name none of
-    ``ours`` has, or a second publisher under one of our names (either may be the stranger); each as
-    "node 'NAME' gid HEX" (the first 12 bytes of the endpoint GID: its DDS participant)."""
+def foreign_publishers(node: Node, topic: str, ours: tuple[str, ...] = PARTICIPANTS,
+                       signed: set[tuple[str, str]] | None = None) -> list[str]:
+    """The publishers the graph shows on the graph topic ``topic`` (under ``node``'s namespace) that
+    are not the run's: a node name none of ``ours`` has; in a signed run (``signed``: its members)
+    a participant that name did not report; else a second publisher under one of our names (either
+    may be the stranger). Each as "node 'NAME' gid HEX" (its DDS participant)."""
     out, seen = [], set()
     for info in node.get_publishers_info_by_topic(in_namespace(topic, node.get_namespace())):
         name = info.node_name
-        if name not in ours or name in seen:
-            out.append(f"node '{name}' gid {bytes(info.endpoint_gid[:12]).hex()}")
+        if not membership.is_member(info, ours, signed) or (signed is None and name in seen):
+            out.append(f"node '{name}' gid {membership.participant_of(info)}")
         seen.add(name)
+    return out
+
+
+def foreign_endpoints(node: Node, signed: set[tuple[str, str]], names: Iterable[str]) -> list[str]:
+    """Endpoints of strangers on the graph's topics and the handshake's: every publisher that is not
+    a member's (``names``: the members' names), and every subscription under a member's name in a
+    participant that node did not report (a stranger's other subscriptions only listen):
+    "node 'NAME' gid HEX (publisher|subscription on TOPIC)"."""
+    names = set(names)
+    out = []
+    for topic in (*GRAPH_TOPICS, GRAPH_STATUS):
+        name = ros_name(node, topic)
+        for kind, infos in (("publisher", node.get_publishers_info_by_topic(name)),
+                            ("subscription", node.get_subscriptions_info_by_topic(name))):
+            out += [f"node '{i.node_name}' gid {membership.participant_of(i)} ({kind} on {topic.name})"
+                    for i in infos if not membership.is_member(i, names, signed)
+                    and (kind == "publisher" or i.node_name in names)]
     return out
 
 
@@ -156,21 +188,22 @@ class Handshake:
         self.running = False
         self.ended = False
         self._final_values, self._on_end, self._on_report = final_values, on_end, on_report
-        qos = rclpy_qos(HANDSHAKE_QOS)
-        self._pub = node.create_publisher(DiagnosticStatus, ros_name(node, GRAPH_STATUS), qos)
-        node.create_subscription(DiagnosticStatus, ros_name(node, GRAPH_STATUS), self._on_status, qos)
-        self._last: dict[str, int] | None = None
+        self.participant = membership.OwnParticipant(node)  # reported in every ``ready``
+        self._pub = node.create_publisher(DiagnosticStatus, ros_name(node, GRAPH_STATUS), rclpy_qos(HANDSHAKE_QOS))
+        node.create_subscription(DiagnosticStatus, ros_name(node, GRAPH_STATUS), self._on_status,
+                                 rclpy_qos(HANDSHAKE_READER_QOS))
+        self._last: dict[str, Any] | None = None
         self._timer = node.create_timer(poll_period, self.poll, clock=Clock(clock_type=STEADY))
 
     def send(self, phase: str, values: Mapping[str, Any]) -> None:
         self._pub.publish(self.token.sign(new_status(self.node.get_name(), phase, values)))
 
     def poll(self) -> None:
-        """Report the endpoints' matching state if it changed."""
-        counts = endpoint_counts(self.node)
-        if counts != self._last:
-            self._last = counts
-            self.send(hs.READY, {**counts, **self._ready_values})
+        """Report the endpoints' matching state (and the node's participant) if it changed."""
+        values = {**endpoint_counts(self.node), membership.PARTICIPANT: self.participant.find()}
+        if values != self._last:
+            self._last = values
+            self.send(hs.READY, {**values, **self._ready_values})
 
     def stop_polling(self) -> None:
         self._timer.cancel()
@@ -437,7 +470,8 @@ class GraphNode(CheckedParameters, Node):
         """The abort reason of a Conflict: topic, tick, and the foreign publishers the graph shows."""
         topic = conflict.topic
         expected = next((t.publisher for t in GRAPH_TOPICS if t.name == topic), "")
-        foreign = foreign_publishers(self, topic, PARTICIPANTS if expected == EVERY_NODE else (expected,))
+        foreign = foreign_publishers(self, topic, PARTICIPANTS if expected == EVERY_NODE else (expected,),
+                                     signed_members(self.handshake))
         tick = self.schedule.tick(conflict.stamp) if self.schedule is not None else conflict.stamp
         return (f"{self.get_name()}: two different {topic} messages for tick {tick} ({conflict.reason}); "
                 f"foreign publishers on {topic}: {', '.join(foreign) or 'none seen in the graph'}")
@@ -455,7 +489,8 @@ class GraphNode(CheckedParameters, Node):
             return
         what = f"intrusion on {topic}: '{status.name}' {status.message!r} {problem}"
         self.get_logger().warning(what, throttle_duration_sec=1.0)
-        foreign = ", ".join(foreign_publishers(self, topic)) or "none seen in the graph"
+        foreign = ", ".join(foreign_publishers(self, topic, signed=signed_members(self.handshake))) or \
+            "none seen in the graph"
         report = new_status(f"{self.get_name()}/intrusions", what,
                             {"node": self.get_name(), "topic": topic, "name": status.name, "phase": status.message,
                              "problem": problem, "intrusions": self.intrusions, "foreign_publishers": foreign},

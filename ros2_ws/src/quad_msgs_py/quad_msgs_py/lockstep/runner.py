@@ -24,7 +24,7 @@ from quad_msgs_py.parameters import ConfigError, ParameterError
 from quad_msgs_py.run_status import EXIT_CONFIG
 
 
-LAUNCHER_PID = "QUAD_MRAC_LAUNCHER_PID"  # set by scripts/launch.py for its children
+from quad_msgs_py.early_signals import LAUNCHED_BY as LAUNCHER_PID  # set by scripts/launch.py for its children
 
 
 def discard_output() -> None:

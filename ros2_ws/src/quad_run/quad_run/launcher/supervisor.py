@@ -20,6 +20,7 @@ from typing import Callable, TextIO
 
 import psutil
 
+from quad_msgs_py.early_signals import HANDLED
 from quad_msgs_py.lockstep import handshake as hs
 
 JOINED = re.compile(r"^\[\w+\] " + re.escape(hs.JOINED) + "$")  # a node saw the run start (not shown)
@@ -33,6 +34,7 @@ class Child:
     def __init__(self, name: str, cmd: list[str], env: dict[str, str], log_path: Path,
                  on_line: Callable[[str, str], None]) -> None:
         self.name = name
+        self.handles_signals = False  # it said so (quad_msgs_py.early_signals.HANDLED)
         self.log = log_path.open("w")
         self.proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, text=True, bufsize=1, start_new_session=True)
@@ -43,6 +45,9 @@ class Child:
     def _read(self, on_line: Callable[[str, str], None]) -> None:
         assert self.proc.stdout is not None
         for line in self.proc.stdout:
+            if not self.handles_signals and line.rstrip("\n") == HANDLED:
+                self.handles_signals = True
+                continue
             self.log.write(line)
             self.log.flush()
             on_line(self.name, line.rstrip("\n"))
@@ -180,8 +185,8 @@ def stop_all(children: list[Child], grace: float, first: int = signal.SIGINT) ->
             print(f"[launch] {ESCALATED} {', '.join(c.name for c in running)} "
                   f"{'without progress ' if i == 1 else ''}{steps[i - 1][1]:g} s after "
                   f"{signal.Signals(steps[i - 1][0]).name}: {signal.Signals(sig).name}", file=sys.stderr)
-        for child in running:
-            child.signal(sig)
+        for child in running:  # one still in Python's start-up would print a KeyboardInterrupt traceback
+            child.signal(sig if child.handles_signals else signal.SIGKILL)
             child.signal(signal.SIGCONT)
         if i == 0:
             wait_while_stopping(running, wait)

@@ -33,13 +33,17 @@ import numpy as np
 
 from quad_msgs_py import codecs
 from quad_msgs_py.lockstep import handshake as hs
-from quad_msgs_py.lockstep.graph_node import STEADY, GraphNode, Handshake, rclpy_qos, ros_name, start_blockers
+from quad_msgs_py.lockstep.graph_node import (STEADY, GraphNode, Handshake, foreign_endpoints,
+                                              rclpy_qos, ros_name, signed_members, start_blockers)
 from quad_msgs_py.lockstep.runner import node_main
 from quad_msgs_py.parameters import spec
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.run_status import ABORTED, DONE, EXIT_CODES, RUNNING, RunStatus
-from quad_msgs_py.topics import (ACCEL_TRUE, CLOCK, CONTROL_NODES, DIAGNOSTICS, DISTURBANCE, GRAPH_READER_QOS,
-                                 MOTOR_CMD, ODOM, ODOM_TRUE, SIM_PARAMS, SIMULATOR, WIND)
+from quad_msgs_py.lockstep import local_bus
+from quad_msgs_py.topics import (ACCEL_TRUE, CLOCK, CONTROL_NODES, DIAGNOSTICS, DISTURBANCE, GRAPH_QOS, GRAPH_READER_QOS,
+                                 GRAPH_STATUS,
+                                 MOTOR_CMD, ODOM, ODOM_TRUE, RECORDED, RECORDER, RECORDER_WINDOW, SIM_PARAMS, SIMULATOR,
+                                 WIND)
 from quad_msgs_py.validation import Conflict, Rejected, check_expected_stamp, check_message
 from quad_sim.simulator import Simulator, SimulatorParams
 from rclpy.clock import Clock
@@ -83,6 +87,13 @@ class SimulatorNode(GraphNode):
         self._diagnostics_verifier = self.run_token.verifier()
         self.create_subscription(codecs.DiagnosticArray, ros_name(self, DIAGNOSTICS), self._on_diagnostics,
                                  rclpy_qos(GRAPH_READER_QOS))
+        self._recorded_verifier = self.run_token.verifier()
+        self.create_subscription(codecs.DiagnosticStatus, ros_name(self, RECORDED), self._on_recorded,
+                                 rclpy_qos(GRAPH_QOS))
+        self._recorded_tick = -1  # the newest tick the recorder acknowledged (/lockstep/recorded)
+        self._foreign_seen: set[str] = set()  # foreign endpoints under the run's node names, reported
+        self._await_recorder = False  # flow control: a recorder outside this process (set at the start)
+        self.flow_holds = 0  # ticks held back until the recorder caught up
         self._stepped: dict[int, bytes] = {}  # the last motor commands stepped with, by stamp (conflict checks)
         self._clock_enc, self._odom_enc = codecs.ClockEncoder(), codecs.OdometryEncoder()
         self._accel_enc = codecs.Vector3Encoder(ACCEL_TRUE.name, accel=True)
@@ -101,6 +112,9 @@ class SimulatorNode(GraphNode):
         steady = Clock(clock_type=STEADY)
         self._watchdog = self.create_timer(min(0.1, self.sim_params.input_timeout / 4), self._check, clock=steady)
         self._progress = self.create_timer(self.node_params.progress_period, self._report_progress, clock=steady)
+
+    def final_values(self) -> dict[str, Any]:
+        return {**super().final_values(), "flow_holds": self.flow_holds}
 
     def make_handshake(self) -> Handshake:
         return Handshake(self, on_report=self._on_report, token=self.run_token, on_intrusion=self.intrusion)
@@ -126,10 +140,13 @@ class SimulatorNode(GraphNode):
             return
         self.phase = "running"
         self.handshake.stop_polling()
-        self.handshake.send(hs.RUNNING, {})
+        self.handshake.send(hs.RUNNING, {"ticks": self.sim.n_ticks})  # the recorder's screen: the run's end
         self.get_logger().info(f"all subscribers matched: starting {self.sim.n_ticks} ticks")
         self._wall_start = time.monotonic()
         self._last_change = self._wall_start
+        bus = local_bus.active()
+        self._await_recorder = self.node_params.expect_recorder and not (
+            bus is not None and RECORDER in bus.subscribers(ODOM.name))
         self._publish_sim_params(0)
         self._publish_tick()
 
@@ -172,7 +189,7 @@ class SimulatorNode(GraphNode):
         sim.step(self._speeds)
         self.tick_done()
         if sim.status == RUNNING:
-            self._publish_tick()
+            self._advance()
         self._accel_true.publish(self._accel_enc.encode(stamp, sim.accel_true))
         if sim.disturbed:
             self._wind.publish(self._wind_enc.encode(stamp, sim.wind))
@@ -182,10 +199,33 @@ class SimulatorNode(GraphNode):
         if sim.status != RUNNING:
             self.end(sim.status, sim.reason)
 
+    @property
+    def held(self) -> bool:
+        """Whether the next tick waits for the recorder (more than RECORDER_WINDOW ticks behind)."""
+        return self._await_recorder and self.sim.k - self._recorded_tick > RECORDER_WINDOW
+
+    def _advance(self) -> None:
+        """Start the next tick, unless the recorder is too far behind: then its acknowledgement does."""
+        if self.held:
+            self.flow_holds += 1
+            return
+        self._publish_tick()
+
+    def _on_recorded(self, status: Any) -> None:
+        problem = self._recorded_verifier.problem(status)
+        if problem:
+            self.intrusion(RECORDED.name, status, problem)
+            return
+        was_held = self.phase == "running" and self.held and self.sim.status == RUNNING
+        self._recorded_tick = max(self._recorded_tick, int(codecs.status_values(status).get("tick", -1)))
+        if was_held and not self.held:
+            self._publish_tick()
+
     # -- wall clock: discovery and input timeouts, progress
     def _check(self) -> None:
         now = time.monotonic()
         if self.phase == "waiting":
+            self.report_foreign_nodes()
             self._try_start()
             if self.phase == "waiting" and now - self._created > self.sim_params.discovery_timeout:
                 self.end(ABORTED, f"discovery not complete after {self.sim_params.discovery_timeout} s: "
@@ -193,6 +233,10 @@ class SimulatorNode(GraphNode):
         elif self.phase == "running":
             if self.sim.k != self._last_k:
                 self._last_k, self._last_change = self.sim.k, now
+            elif now - self._last_change > self.sim_params.input_timeout and self.held:
+                self.end(ABORTED, f"the recorder acknowledged nothing after tick {self._recorded_tick} within "
+                                  f"{self.sim_params.input_timeout} s (tick {self.sim.k} waits for it: at most "
+                                  f"{RECORDER_WINDOW} ticks ahead of the bag)")
             elif now - self._last_change > self.sim_params.input_timeout:
                 rejected = f"; last rejected input: {self._last_rejection}" if self._last_rejection else ""
                 self.end(ABORTED, f"no {MOTOR_CMD.name} for tick {self.sim.k} "
@@ -205,9 +249,30 @@ class SimulatorNode(GraphNode):
         wall = (self._wall_end or time.monotonic()) - self._wall_start if self._wall_start else 0.0
         return RunStatus(self.status, self.reason, self.sim.k, self.sim.t, wall, published)
 
+    def report_foreign_nodes(self) -> None:
+        """A stranger's publisher on a graph topic, or its endpoint under a member's name (it took
+        the name): each an intrusion, once, naming node, participant and endpoint; the run neither
+        waits for nor counts them. Only once every expected node is a member: until then a
+        genuine node's endpoints are not told from a stranger's."""
+        signed = signed_members(self.handshake)
+        if signed is None:
+            return
+        names = {name for name, _ in signed}
+        expected = {*CONTROL_NODES, *self.node_params.expect_nodes, *([RECORDER] if self.node_params.expect_recorder else [])}
+        if not expected <= names:
+            return
+        for what in foreign_endpoints(self, signed, names):
+            if what not in self._foreign_seen:
+                self._foreign_seen.add(what)
+                name = what.split("'")[1]
+                self.intrusion(GRAPH_STATUS.name, codecs.new_status(name, "endpoint", {}),
+                               f"a foreign node under the run's name: {what}" if name in names
+                               else f"a foreign publisher: {what}")
+
     def _report_progress(self) -> None:
         if self.phase != "running":
             return
+        self.report_foreign_nodes()
         run = self.run_status({})
         self.diagnostics.publish(self.signed(codecs.encode_run_status(run, self.stamp)))
         self._print_progress(run)
@@ -239,6 +304,7 @@ class SimulatorNode(GraphNode):
         if self.phase in ("ending", "finished"):
             return
         self._wall_end = time.monotonic()
+        self.report_foreign_nodes()  # a run shorter than progress_period is looked at once more
         if self.phase == "running":  # the last progress line: a run shorter than progress_period has one too
             self._print_progress(self.run_status({}))
         self.phase = "ending"
