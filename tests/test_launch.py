@@ -477,7 +477,8 @@ def test_scheduled_parameter_changes_fly_the_same_retuned_run_as_the_offline_run
 def test_a_live_change_from_a_client_is_recorded_at_its_tick_and_flies_again_offline_bit_for_bit(tmp_path, layout, ctx):
     """A client's /set_parameters while the graph runs: the bag's /quad/parameter_events holds it,
     stamped and logged at the tick it took effect; --check-offline flies the bag's changes and is
-    identical; scripts/simulate.py --changes-from BAG flies the same series."""
+    identical; scripts/simulate.py --changes-from BAG flies the same series. The run is long and is
+    stopped (Ctrl-C) 500 ticks after the change was accepted, so the change lands while it flies."""
     import numpy as np
     from rcl_interfaces.srv import SetParameters
     from rclpy.executors import SingleThreadedExecutor
@@ -488,7 +489,7 @@ def test_a_live_change_from_a_client_is_recorded_at_its_tick_and_flies_again_off
     from quad_run.faults import Run
     from quad_run.intruders import PROBE, Probe
     from quad_msgs_py.run_token import RUN_TOKEN_ENV, new_token
-    domain, token, duration = int(os.environ["ROS_DOMAIN_ID"]), new_token(), 20.0  # the ctx fixture's domain
+    domain, token, duration = int(os.environ["ROS_DOMAIN_ID"]), new_token(), 600.0  # the ctx fixture's domain
     out = tmp_path / layout
     probe = Probe(domain, token, out)  # tick 0 waits for it, and it for the client to see the service
     run = Run(out, "--duration", str(duration), "--domain-id", str(domain), "--check-offline",
@@ -508,16 +509,19 @@ def test_a_live_change_from_a_client_is_recorded_at_its_tick_and_flies_again_off
         executor.add_node(client_node)
         executor.spin_until_future_complete(future, timeout_sec=600.0)
         assert future.result().results[0].successful
+        run.wait_for_tick(run.ticks + 500)
+        run.proc.send_signal(signal.SIGINT)
     finally:
         client_node.destroy_node()
         probe.close()
-    assert run.wait() == 0, run.stderr[-3000:]
+    assert run.wait() == 128 + signal.SIGINT, run.stderr[-3000:]
     m = metrics(out)
-    assert set(m["offline_difference"].values()) == {0.0}
+    assert set(m["offline_difference"].values()) == {0.0}  # the ticks it flew
     (change,) = changes_from_bag(out / "bag")
     assert (change.node, change.name, change.value) == ("position_controller", "nn.gamma_w", 5.0)
     k = round(change.time * 1000)
-    assert 200 <= k < duration * 1000 and change.time == k / 1000  # on a tick, after the run was at tick 200
+    assert 200 <= k < m["ticks"] and change.time == k / 1000  # on a tick, after the run was at tick 200
+    duration = m["ticks"] / 1000
     res = subprocess.run([PYTHON, str(ROOT / "scripts" / "simulate.py"), "--config", str(DEFAULT_CONFIG),
                           "--duration", str(duration), "--changes-from", str(out / "bag"), "--out", str(tmp_path / "again"),
                           "--quiet"], capture_output=True, text=True, timeout=900, cwd=ROOT)

@@ -31,4 +31,7 @@ def install(command: str = "") -> None:
     for number in (signal.SIGINT, signal.SIGTERM):
         signal.signal(number, stop)
     if os.environ.get(LAUNCHED_BY):
-        print(HANDLED, flush=True)
+        try:
+            print(HANDLED, flush=True)
+        except OSError:  # nobody reads the output (the launcher is gone): the node still flies
+            pass
