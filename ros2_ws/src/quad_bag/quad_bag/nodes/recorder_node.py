@@ -232,7 +232,7 @@ class RecorderNode(CheckedParameters, Node):
         """The callback of a recorded topic; ``screened``: it comes on DDS, where a stranger may publish."""
         if topic == PARAMETER_EVENTS.name:
             return self._hold_event
-        unscreened = self._unscreened_writer(topic)
+        unscreened = self._unscreened_writer(topic, acknowledged=screened)
         if not screened:
             return unscreened
         is_foreign, write, now = self._is_foreign, self._write, time.time_ns
@@ -254,8 +254,10 @@ class RecorderNode(CheckedParameters, Node):
             self._acked = tick
             self._recorded_pub.publish(self.run_token.sign(new_status(RECORDER, "recorded", {"tick": tick})))
 
-    def _unscreened_writer(self, topic: str) -> Callable[[bytes], None]:
-        if topic == ODOM.name:
+    def _unscreened_writer(self, topic: str, acknowledged: bool) -> Callable[[bytes], None]:
+        """``acknowledged``: the odometry comes on DDS (the simulator is in another process and waits
+        for the acknowledgements; in its own process it does not)."""
+        if topic == ODOM.name and acknowledged:
             write_odom = self._plain_writer(topic)
 
             def on_odom(data: bytes) -> None:
