@@ -145,7 +145,7 @@ RECORDED = Topic("/lockstep/recorded", "diagnostic_msgs/msg/DiagnosticStatus", R
 """The recorder's flow control (ours): every RECORDED_EVERY ticks of /quad/odom it has written, a
 signed status ``recorded`` with ``tick`` = that tick; the simulator never publishes tick k while
 the newest tick acknowledged is older than k - RECORDER_WINDOW (a recorder in the simulator's own
-process writes as the messages are delivered, and is not waited for). Not recorded."""
+process writes as the messages are delivered: it sends none and is not waited for). Not recorded."""
 RECORDED_EVERY = 50  # [ticks]
 RECORDER_WINDOW = 250  # [ticks]: well under HISTORY_DEPTH, so no writer drops a sample the recorder lacks
 
