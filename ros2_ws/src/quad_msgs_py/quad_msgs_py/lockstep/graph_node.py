@@ -551,3 +551,17 @@ class GraphNode(CheckedParameters, Node):
                 self.get_logger().warning(f"exiting before every subscriber acknowledged {pub.topic} "
                                           f"(waited {timeout:g} s)")
                 return
+
+
+def share_clock(nodes: Sequence[Node]) -> None:
+    """Nodes in one process with the simulator: its SimClock sets every node's clock at each tick it
+    starts (one rclpy Time for all, instead of one per node and tick), and theirs set nothing. Their
+    clocks still follow the lockstep's ticks only: the simulator starts tick k before any node
+    computes it."""
+    leader = next((n for n in nodes if isinstance(n, GraphNode) and n.get_name() == SIMULATOR), None)
+    if leader is None:
+        return
+    for node in nodes:
+        if node is not leader and isinstance(node, GraphNode):
+            leader.sim_clock.clocks += node.sim_clock.clocks
+            node.sim_clock.clocks = []

@@ -24,6 +24,7 @@ from rclpy.signals import SignalHandlerOptions  # noqa: E402
 
 from quad_run.launcher.graph import NODE_MODULES, node_class  # noqa: E402
 from quad_msgs_py.lockstep import local_bus  # noqa: E402
+from quad_msgs_py.lockstep.graph_node import share_clock  # noqa: E402
 from quad_msgs_py.lockstep.local_bus import LocalBus  # noqa: E402
 from quad_msgs_py.lockstep.runner import StopSignals, flush, spin_until_finished  # noqa: E402
 from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
@@ -47,6 +48,7 @@ def main() -> int:
         except (ParameterError, ConfigError) as exc:
             print(str(exc), file=sys.stderr)
             return EXIT_CONFIG
+        share_clock(nodes)
         executor = EventsExecutor()
         for node in nodes:
             executor.add_node(node)
