@@ -597,9 +597,13 @@ def test_a_different_message_for_a_waiting_or_computed_tick_is_a_conflict_and_a_
     assert not isinstance(copy.value, Conflict) and "computed already" in str(copy.value)
 
 
-def intrusion_problems(bag) -> list[str]:
-    """The ``problem`` of every intrusion report on the bag's /diagnostics."""
-    return [codecs.status_values(s)["problem"] for msg in BagReader(bag).decoded([DIAGNOSTICS.name])
+def flown_and_flagged(run: Run, code: int, ticks: int) -> list[str]:
+    """Assert that ``run`` flew all its ``ticks`` to done and was flagged (exit 1, intrusions
+    counted), as every intrusion is; return the ``problem`` of every intrusion report in its bag."""
+    m = run.metrics()
+    assert m["status"] == "done" and m["ticks"] == ticks, m["reason"]
+    assert code == 1 and m["intrusions"] > 0
+    return [codecs.status_values(s)["problem"] for msg in BagReader(run.out / "bag").decoded([DIAGNOSTICS.name])
             for s in msg.message.status if s.name.endswith("/intrusions")]
 
 
@@ -631,10 +635,7 @@ def test_a_stranger_under_a_nodes_name_is_named_as_foreign_and_the_run_starts_wi
     finally:
         rclpy.shutdown(context=context)
         lease.release()
-    m = run.metrics()
-    assert m["status"] == "done" and m["ticks"] == 1000, m["reason"]
-    assert code == 1 and m["intrusions"] >= 1  # flagged, as every intrusion
-    problems = intrusion_problems(run.out / "bag")
+    problems = flown_and_flagged(run, code, 1000)
     assert any(re.search(r"foreign node under the run's name: node 'position_controller' gid [0-9a-f]{24} "
                          r"\(subscription on /quad/odom\)", p) for p in problems), problems
 
@@ -685,10 +686,7 @@ def test_a_replay_of_an_earlier_runs_handshake_with_the_same_token_neither_delay
     finally:
         rclpy.shutdown(context=context)
         lease.release()
-    m = second.metrics()
-    assert m["status"] == "done" and m["ticks"] == 300, m["reason"]
-    assert code == 1 and m["intrusions"] > 0  # flagged, as every intrusion
-    reports = intrusion_problems(second.out / "bag")
+    reports = flown_and_flagged(second, code, 300)
     assert reports and all(p.startswith("from another run") for p in reports), set(reports)
 
 
