@@ -687,7 +687,10 @@ def test_a_replay_of_an_earlier_runs_handshake_with_the_same_token_neither_delay
         rclpy.shutdown(context=context)
         lease.release()
     reports = flown_and_flagged(second, code, 300)
-    assert reports and all(p.startswith("from another run") for p in reports), set(reports)
+    replayed = [p for p in reports if p.startswith("from another run")]
+    assert replayed and set(reports) - set(replayed) <= {  # and the replayer's publisher is named
+        p for p in reports if re.fullmatch(r"a foreign publisher: node 'replayer' gid [0-9a-f]{24} "
+                                           r"\(publisher on /lockstep/status\)", p)}, set(reports)
 
 
 def test_a_strangers_clock_one_tick_ahead_moves_no_nodes_time_and_the_bag_keeps_the_graphs_clock(tmp_path):
