@@ -202,7 +202,7 @@ def test_tick_inputs_ignore_a_rejected_message_and_go_on():
 
 
 # ---------------------------------------------------------------- a starved lockstep aborts naming why
-def spin_until(executor, done, timeout=120.0) -> None:  # a hang guard only (a loaded machine)
+def spin_until(executor, done, timeout=900.0) -> None:  # a hang guard only (as the launches: a loaded machine)
     end = time.monotonic() + timeout
     while not done():
         assert time.monotonic() < end, "timed out"
