@@ -83,7 +83,7 @@ class Screen:
 
     def _next(self, spec: Topic, newest: int) -> int | None:
         """The stamp the graph's publisher sends next (None: any later one)."""
-        step = {EVERY_TICK: 1, EVERY_POSITION_TICK: self.schedule.decimation}.get(spec.cadence)
+        step = 1 if spec.cadence == EVERY_TICK else self.schedule.decimation if spec.cadence == EVERY_POSITION_TICK else None
         if step is None:
             return None
         tick = -step if newest < 0 else self.schedule.tick(newest)

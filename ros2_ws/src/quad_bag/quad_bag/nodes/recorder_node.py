@@ -151,8 +151,9 @@ class RecorderNode(CheckedParameters, Node):
 
     def _write_held_events(self) -> None:
         held, self._held_events = self._held_events, []
-        for data, publish_time in sorted(held, key=lambda e: event_order(e[0])):
-            self.writer.write(PARAMETER_EVENTS.name, data, event_order(data)[0], publish_time)
+        # a stable sort: one node's events of one tick stay in the order it sent them (snapshot first)
+        for (stamp, _), data, publish_time in sorted(((event_order(d), d, t) for d, t in held), key=lambda e: e[0]):
+            self.writer.write(PARAMETER_EVENTS.name, data, stamp, publish_time)
 
     def discover(self) -> None:
         """Subscribe to every selected topic that has appeared in the graph since the last poll (in a

@@ -14,6 +14,7 @@ from __future__ import annotations
 import secrets
 from typing import Any, Iterable, Mapping
 
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
 
 PARTICIPANT = "participant"  # the ``ready`` key: the hex GUID prefix of the node's DDS participant
@@ -33,7 +34,7 @@ class OwnParticipant:
     def __init__(self, node: Node) -> None:
         self.node, self.value = node, ""
         self._topic = f"/lockstep/participant_{secrets.token_hex(6)}"
-        self._pub = node.create_publisher(_status_type(), self._topic, 1)
+        self._pub = node.create_publisher(DiagnosticStatus, self._topic, 1)
 
     def find(self) -> str:
         if not self.value:
@@ -42,11 +43,6 @@ class OwnParticipant:
                 self.value = participant_of(found[0])
                 self.node.destroy_publisher(self._pub)
         return self.value
-
-
-def _status_type() -> type:
-    from diagnostic_msgs.msg import DiagnosticStatus
-    return DiagnosticStatus
 
 
 def members(reports: Mapping[str, Mapping[str, str]]) -> set[tuple[str, str]]:
