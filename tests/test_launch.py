@@ -539,7 +539,10 @@ def test_a_paused_recorder_holds_the_simulator_back_and_the_bag_loses_nothing(tm
     recorder does; the run ends done with every message in the bag. (The pause is pacing, not a
     claim: on a loaded machine it is still more ticks than the window.)"""
     from quad_run.faults import Run
-    run = Run(tmp_path / "paused", "--duration", "10", "--set", "simulator.progress_period=0.05")
+    # input_timeout: a guard against a recorder that is gone; a loaded machine's resumed recorder took
+    # more than the default 10 s to take its 250-tick backlog (measured beside a second test suite)
+    run = Run(tmp_path / "paused", "--duration", "10", "--set", "simulator.progress_period=0.05",
+              "--set", "simulator.input_timeout=120")
     recorder = None
     try:
         run.wait_for_tick(500)
