@@ -24,13 +24,12 @@ import tempfile
 import time
 from pathlib import Path
 
+from quad_msgs_py.topics import CONTROL_NODES, NODE_NAMES, SIMULATOR
+from quad_run.launcher.domain import DomainLease
+from quad_run.launcher.graph import RECORDER_MODULE, child_environment
+from quad_run.launcher.supervisor import Child, stop_all
+
 ROOT = Path(__file__).resolve().parents[1]
-
-from quad_run.launcher.domain import DomainLease  # noqa: E402
-from quad_run.launcher.graph import RECORDER_MODULE, child_environment  # noqa: E402
-from quad_run.launcher.supervisor import stop_all, Child  # noqa: E402
-from quad_msgs_py.topics import CONTROL_NODES, NODE_NAMES, SIMULATOR  # noqa: E402
-
 RING = ["-m", "quad_run.launcher.bare_ring"]
 RATES = ((1000.0, 1000.0), (1000.0, 200.0))  # (attitude, position) [Hz]
 DDS_VARIANTS = {  # name: environment of the ring's processes

@@ -10,12 +10,11 @@ import subprocess
 
 import pytest
 
-import quad_msgs_py.lockstep  # noqa: F401  (AMENT_PREFIX_PATH, ROS_DISTRO before any rclpy import)
-import rclpy  # noqa: E402
-from rclpy.context import Context  # noqa: E402
+import rclpy
+from rclpy.context import Context
 
-from quad_run.launcher.domain import DomainLease  # noqa: E402
-from quad_run.paths import CONFIG_DIR, ROOT  # noqa: E402
+from quad_run.launcher.domain import DomainLease
+from quad_run.paths import CONFIG_DIR, ROOT
 
 PYTHON = str(ROOT / ".venv" / "bin" / "python")  # the interpreter of subprocess runs (scripts/bootstrap.sh)
 CONFIG = CONFIG_DIR / "paper_T10.yaml"  # the article's scenario cut to 10 s

@@ -18,20 +18,20 @@ import pytest
 import yaml
 
 from conftest import CONFIG, PYTHON, ROOT
-from quad_msgs_py.topics import ACCEL_CMD, ACCEL_TRUE, ODOM, SIM_PARAMS  # noqa: E402
-from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
-from quad_run.analysis import metrics as M  # noqa: E402
-from quad_run.analysis.bag_series import (PER_POSITION_TICK, PER_TICK, by_tick, complete_ticks, read_recorded_run,  # noqa: E402
+from quad_msgs_py.topics import ACCEL_CMD, ACCEL_TRUE, ODOM, SIM_PARAMS
+from quad_msgs_py.parameters import ConfigError, ParameterError
+from quad_run.analysis import metrics as M
+from quad_run.analysis.bag_series import (PER_POSITION_TICK, PER_TICK, by_tick, complete_ticks, read_recorded_run,
                                   recorded_metrics, series_from_bag)
-from quad_run.offline.closed_loop import ClosedLoop  # noqa: E402
-from quad_run.offline.experiments import EXPERIMENTS  # noqa: E402
-from quad_run.analysis import figures as F  # noqa: E402
-from quad_run.analysis.figures import OVERLAY_FIGURES, RUN_FIGURES, envelope, figures_for, mass_changes  # noqa: E402
-from quad_mrac.position_controller_template import POSITION_CONTROLLERS  # noqa: E402
-from quad_run.analysis.metrics import TimeSeries, compute_metrics, run_metrics  # noqa: E402
-from quad_run.run_config import load_run_config  # noqa: E402
-from quad_bag.reader import BagReader  # noqa: E402
-from quad_bag.writer import BagWriter  # noqa: E402
+from quad_run.offline.closed_loop import ClosedLoop
+from quad_run.offline.experiments import EXPERIMENTS
+from quad_run.analysis import figures as F
+from quad_run.analysis.figures import OVERLAY_FIGURES, envelope, figures_for, mass_changes
+from quad_mrac.position_controller_template import POSITION_CONTROLLERS
+from quad_run.analysis.metrics import TimeSeries, compute_metrics, run_metrics
+from quad_run.run_config import load_run_config
+from quad_bag.reader import BagReader
+from quad_bag.writer import BagWriter
 
 RUNS = ("case2_zero", "pid")
 GRAPH_RATES = ["/**.attitude_rate=100", "/**.position_rate=100"]  # what compare.py passes to launch.py

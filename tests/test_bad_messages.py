@@ -16,33 +16,32 @@ import time
 import numpy as np
 import pytest
 
-import rclpy  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.experimental import EventsExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.serialization import serialize_message  # noqa: E402
-from rclpy.task import Future  # noqa: E402
+import rclpy
+from rclpy.context import Context
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.serialization import serialize_message
 
-from quad_run.faults import Run, bag_differences, bag_messages  # noqa: E402
-from quad_bag.recorder_params import event_order  # noqa: E402
-from quad_run.intruders import FOREIGN_TOPIC, Foreign, intruder_case, run_beside  # noqa: E402
-from quad_run.launcher.domain import DomainLease  # noqa: E402
-from quad_msgs_py import codecs  # noqa: E402
-from quad_msgs_py.lockstep import handshake as hs  # noqa: E402
-from quad_msgs_py.lockstep.graph_node import rclpy_qos  # noqa: E402
-from quad_msgs_py.lockstep.ticks import TickInputs, TickSchedule, on_position_ticks  # noqa: E402
-from quad_msgs_py.rates import LockstepRates  # noqa: E402
-from quad_msgs_py.run_status import RunStatus  # noqa: E402
-from quad_msgs_py.topics import (ACCEL_CMD, ATTITUDE_CMD, CLOCK, CONTROL_NODES, DIAGNOSTICS, FOREIGN_PREFIX,  # noqa: E402
+from quad_run.faults import Run, bag_differences, bag_messages
+from quad_bag.recorder_params import event_order
+from quad_run.intruders import Foreign, intruder_case, run_beside
+from quad_run.launcher.domain import DomainLease
+from quad_msgs_py import codecs
+from quad_msgs_py.lockstep import handshake as hs
+from quad_msgs_py.lockstep.graph_node import rclpy_qos
+from quad_msgs_py.lockstep.ticks import TickInputs, TickSchedule, on_position_ticks
+from quad_msgs_py.rates import LockstepRates
+from quad_msgs_py.run_status import RunStatus
+from quad_msgs_py.topics import (ACCEL_CMD, ATTITUDE_CMD, CLOCK, CONTROL_NODES, DIAGNOSTICS, FOREIGN_PREFIX,
                                  GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS, HANDSHAKE_READER_QOS,
                                  HISTORY_DEPTH, MOTOR_CMD, ODOM,
                                  PARAMETER_EVENTS, RECORDER, REFERENCE, SIMULATOR, message_class)
-from quad_msgs_py.validation import CHECKS, Rejected, check_expected_stamp, check_message, check_stamp  # noqa: E402
-from quad_bag.reader import BagReader  # noqa: E402
-from quad_sim.nodes.simulator_node import SimulatorNode  # noqa: E402
+from quad_msgs_py.validation import CHECKS, Rejected, check_expected_stamp, check_message, check_stamp
+from quad_bag.reader import BagReader
+from quad_sim.nodes.simulator_node import SimulatorNode
 
-from conftest import PYTHON  # noqa: E402
+from conftest import PYTHON
 
 MS = 1_000_000  # one tick of the 1 kHz lockstep [ns]
 

@@ -9,28 +9,28 @@ import math
 import shutil
 from pathlib import Path
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-import yaml  # noqa: E402
-from builtin_interfaces.msg import Duration, Time  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
-from geometry_msgs.msg import AccelStamped, Transform, Twist  # noqa: E402
-from mcap.reader import make_reader  # noqa: E402
-from mcap_ros2.reader import read_ros2_messages  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
-from rosbags.highlevel import AnyReader  # noqa: E402
-from rosbags.rosbag2 import Reader as Rosbag2Reader  # noqa: E402
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import Header  # noqa: E402
-from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint  # noqa: E402
+import numpy as np
+import pytest
+import yaml
+from builtin_interfaces.msg import Duration, Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import AccelStamped, Transform, Twist
+from mcap.reader import make_reader
+from mcap_ros2.reader import read_ros2_messages
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
+from rosbags.highlevel import AnyReader
+from rosbags.rosbag2 import Reader as Rosbag2Reader
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+from trajectory_msgs.msg import MultiDOFJointTrajectory, MultiDOFJointTrajectoryPoint
 
-from quad_bag.reader import BagError, BagReader  # noqa: E402
-from quad_bag.schema import DELIMITER, SchemaError, message_definition, share_dirs, type_hash  # noqa: E402
-from quad_bag.writer import BagWriter, recover, yaml_text  # noqa: E402
-from quad_bag.recorder_params import PUBLISHER_QOS, qos_yaml  # noqa: E402
+from quad_bag.reader import BagError, BagReader
+from quad_bag.schema import DELIMITER, SchemaError, message_definition, share_dirs, type_hash
+from quad_bag.writer import BagWriter, recover, yaml_text
+from quad_bag.recorder_params import PUBLISHER_QOS, qos_yaml
 
 PER_TOPIC = 150
 TYPES = {

@@ -6,17 +6,17 @@ attitudes through quad_msgs_py.frames bit for bit.
 """
 import math
 
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from rclpy.serialization import deserialize_message, serialize_message  # noqa: E402
+import numpy as np
+import pytest
+from rclpy.serialization import deserialize_message, serialize_message
 
-from quad_msgs_py import codecs  # noqa: E402
-from quad_msgs_py.frames import through_quaternion, yaw_through_quaternion  # noqa: E402
-from quad_msgs_py.lockstep.handshake import final_values, published_counts, start_blockers  # noqa: E402
-from quad_msgs_py.lockstep.ticks import StampedInputs, TickSchedule  # noqa: E402
-from quad_msgs_py.parameters import ParameterError  # noqa: E402
-from quad_msgs_py.run_status import RunStatus  # noqa: E402
-from quad_msgs_py.topics import (CONTROL_NODES, GRAPH_TOPICS, ODOM, PATH_MARKERS, RECORDER, SIMULATOR,  # noqa: E402
+from quad_msgs_py import codecs
+from quad_msgs_py.frames import through_quaternion, yaw_through_quaternion
+from quad_msgs_py.lockstep.handshake import final_values, published_counts, start_blockers
+from quad_msgs_py.lockstep.ticks import StampedInputs, TickSchedule
+from quad_msgs_py.parameters import ParameterError
+from quad_msgs_py.run_status import RunStatus
+from quad_msgs_py.topics import (CONTROL_NODES, GRAPH_TOPICS, ODOM, PATH_MARKERS, RECORDER, SIMULATOR,
                                  message_class)
 
 Odometry = message_class(ODOM.type)

@@ -21,9 +21,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from conftest import CONFIG, PYTHON, ROOT
-from quad_run.launcher.graph import ALL_NODES, parameter_classes, prepare  # noqa: E402
-from quad_msgs_py.parameters import ConfigError, ParameterError, apply_changes, parse_override  # noqa: E402
-from quad_run.run_config import CONTROL_NODES, load_run_config  # noqa: E402
+from quad_run.launcher.graph import ALL_NODES, parameter_classes, prepare
+from quad_msgs_py.parameters import ConfigError, ParameterError, apply_changes, parse_override
+from quad_run.run_config import CONTROL_NODES, load_run_config
 
 INT64 = 2**63
 FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])

@@ -5,13 +5,17 @@ import json
 import os
 import re
 import subprocess
-import sys
 import threading
 from pathlib import Path
 
 import numpy as np
 import pytest
 from mcap_ros2.reader import read_ros2_messages
+from quad_msgs_py.parameters import ConfigError
+from quad_msgs_py.run_token import RUN_NONCE_ENV, RUN_TOKEN_ENV
+from quad_msgs_py.topics import graph_name, in_namespace
+from quad_run.launcher.domain import DOMAIN_RANGE, DomainLease
+from quad_run.launcher.graph import check_namespace
 from rosbags.highlevel import AnyReader
 from scipy.spatial.transform import Rotation
 
@@ -26,12 +30,6 @@ WAITING = re.compile(r"\[launch\] waiting up to \S+ s for external node '(?P<nod
                      r"ROS_DOMAIN_ID=(?P<domain>\d+) ROS_AUTOMATIC_DISCOVERY_RANGE=(?P<range>\w+) "
                      r"QUAD_MRAC_RUN_TOKEN=\$\(cat (?P<token_file>\S+)\) QUAD_MRAC_RUN_NONCE=(?P<nonce>[0-9a-f]+) "
                      r"and (?P<args>.*)$")
-
-from quad_msgs_py.topics import graph_name, in_namespace  # noqa: E402
-from quad_run.launcher.domain import DOMAIN_RANGE, DomainLease  # noqa: E402
-from quad_run.launcher.graph import check_namespace  # noqa: E402
-from quad_msgs_py.parameters import ConfigError  # noqa: E402
-from quad_msgs_py.run_token import RUN_NONCE_ENV, RUN_TOKEN_ENV  # noqa: E402
 
 
 class Launcher:

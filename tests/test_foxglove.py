@@ -10,11 +10,9 @@ import subprocess
 
 import pytest
 from conftest import PYTHON, ROOT
+from quad_bag.reader import BagReader
 
 LAYOUT = ROOT / "config" / "foxglove" / "quad_mrac.json"
-
-from quad_bag.reader import BagReader  # noqa: E402
-
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
               "int64", "uint64", "string", "wstring"}
 NUMERIC = PRIMITIVES - {"string", "wstring"}

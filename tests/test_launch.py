@@ -14,14 +14,14 @@ import psutil
 import pytest
 
 from conftest import PYTHON, ROOT, in_namespace
-from quad_msgs_py import codecs  # noqa: E402
-from quad_msgs_py.topics import GRAPH_TOPICS, SIMULATOR  # noqa: E402
-from quad_bag.reader import BagReader  # noqa: E402
-from quad_run.faults import _TICKS  # noqa: E402  (the progress line as the fault campaign parses it)
-from quad_run.launcher.domain import DomainLease  # noqa: E402
-from quad_run.launcher.graph import child_environment, composed_command, prepare  # noqa: E402
-from quad_run.launcher.supervisor import Progress  # noqa: E402
-from quad_run.paths import DEFAULT_CONFIG  # noqa: E402
+from quad_msgs_py import codecs
+from quad_msgs_py.topics import GRAPH_TOPICS, SIMULATOR
+from quad_bag.reader import BagReader
+from quad_run.faults import _TICKS  # the progress line as the fault campaign parses it
+from quad_run.launcher.domain import DomainLease
+from quad_run.launcher.graph import child_environment, composed_command, prepare
+from quad_run.launcher.supervisor import Progress
+from quad_run.paths import DEFAULT_CONFIG
 
 LAUNCH = [PYTHON, str(ROOT / "scripts" / "launch.py")]
 

@@ -1,5 +1,6 @@
 """The packages import only downwards (docs/architecture.md, "Packages and what each may import")."""
 import ast
+import re
 from pathlib import Path
 
 import pytest
@@ -62,3 +63,13 @@ def test_every_contract_topic_is_published_by_a_node_of_the_graph():
     for topic in GRAPH_TOPICS:
         assert topic.publisher in (*NODE_NAMES, EVERY_NODE) and set(topic.subscribers) <= set(NODE_NAMES), topic
         assert not topic.subscribers or topic.name in CHECKS, topic
+
+
+def test_no_module_imports_after_code_or_edits_sys_path():
+    """Every module imports at its top, from installed packages (scripts/bootstrap.sh): no import
+    waits for code before it, and nothing reaches around the installation through sys.path."""
+    root = SRC.parents[1]
+    files = [f for d in ("ros2_ws", "scripts", "tests", "examples") for f in (root / d).rglob("*.py")]
+    late_import = re.compile(r"noqa: E40[2]|sys\.path\.(insert|append)|sys\.path\s*=")  # [2]: not this line
+    offenders = [str(f.relative_to(root)) for f in files if late_import.search(f.read_text())]
+    assert files and not offenders

@@ -10,38 +10,37 @@ import re
 import numpy as np
 import pytest
 
-import rclpy  # noqa: E402
-from rclpy.experimental import EventsExecutor  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
+from rclpy.experimental import EventsExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
 
-from quad_msgs_py import codecs  # noqa: E402
-from quad_msgs_py.lockstep import handshake as hs  # noqa: E402
-from quad_msgs_py.lockstep.graph_node import rclpy_qos  # noqa: E402
-from quad_msgs_py.lockstep.ticks import TickSchedule  # noqa: E402
-from quad_msgs_py.parameters import ParameterError, spec  # noqa: E402
-from quad_msgs_py.rates import LockstepRates  # noqa: E402
-from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_TELEMETRY, CLOCK, CONTROL_NODES,  # noqa: E402
+from quad_msgs_py import codecs
+from quad_msgs_py.lockstep import handshake as hs
+from quad_msgs_py.lockstep.graph_node import rclpy_qos
+from quad_msgs_py.lockstep.ticks import TickSchedule
+from quad_msgs_py.parameters import ParameterError, spec
+from quad_msgs_py.rates import LockstepRates
+from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_TELEMETRY, CLOCK, CONTROL_NODES,
                                  DELTA_HAT, DIAGNOSTICS, GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS, HANDSHAKE_QOS,
                                  MOTOR_CMD, MRAC_TELEMETRY, ODOM, PARAMETER_EVENTS, REFERENCE, SIM_PARAMS,
                                  message_class)
-from quad_mrac.attitude_controller_template import AttitudeControllerParams  # noqa: E402
-from quad_mrac.attitude_controllers import make_attitude_controller  # noqa: E402
-from quad_mrac.flatness import FlatnessConverter, FlatnessParams  # noqa: E402
-from quad_mrac.motor_mixer import MotorMixer  # noqa: E402
-from quad_mrac.nodes.attitude_controller_node import AttitudeControllerNode  # noqa: E402
-from quad_mrac.nodes.flatness_converter_node import FlatnessConverterNode  # noqa: E402
-from quad_mrac.nodes.position_controller_node import PositionControllerNode  # noqa: E402
-from quad_mrac.nodes.trajectory_generator_node import TrajectoryGeneratorNode  # noqa: E402
-from quad_mrac.position_controller_template import PositionControllerParams  # noqa: E402
-from quad_mrac.position_controllers import make_position_controller  # noqa: E402
-from quad_mrac.trajectories import make_trajectory  # noqa: E402
-from quad_mrac.trajectory_template import TrajectoryParams  # noqa: E402
-from quad_msgs_py import state as S  # noqa: E402
-from quad_sim.nodes.simulator_node import SimulatorNode  # noqa: E402
-from quad_sim.simulator import Simulator, SimulatorParams  # noqa: E402
-from quad_msgs_py.lockstep.api import LockstepNode  # noqa: E402
-from quad_msgs_py.topics import ATTITUDE_CONTROLLER, POSITION_CONTROLLER, SIMULATOR  # noqa: E402
+from quad_mrac.attitude_controller_template import AttitudeControllerParams
+from quad_mrac.attitude_controllers import make_attitude_controller
+from quad_mrac.flatness import FlatnessConverter, FlatnessParams
+from quad_mrac.motor_mixer import MotorMixer
+from quad_mrac.nodes.attitude_controller_node import AttitudeControllerNode
+from quad_mrac.nodes.flatness_converter_node import FlatnessConverterNode
+from quad_mrac.nodes.position_controller_node import PositionControllerNode
+from quad_mrac.nodes.trajectory_generator_node import TrajectoryGeneratorNode
+from quad_mrac.position_controller_template import PositionControllerParams
+from quad_mrac.position_controllers import make_position_controller
+from quad_mrac.trajectories import make_trajectory
+from quad_mrac.trajectory_template import TrajectoryParams
+from quad_msgs_py import state as S
+from quad_sim.nodes.simulator_node import SimulatorNode
+from quad_sim.simulator import Simulator, SimulatorParams
+from quad_msgs_py.lockstep.api import LockstepNode
+from quad_msgs_py.topics import ATTITUDE_CONTROLLER, POSITION_CONTROLLER, SIMULATOR
 
 DiagnosticArray = message_class(DIAGNOSTICS.type)
 DiagnosticStatus = message_class(GRAPH_STATUS.type)

@@ -11,31 +11,31 @@ import time
 from contextlib import contextmanager
 from pathlib import Path
 
-import pytest  # noqa: E402
-import rclpy  # noqa: E402
-import yaml  # noqa: E402
-from builtin_interfaces.msg import Time  # noqa: E402
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
-from nav_msgs.msg import Odometry  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.experimental import EventsExecutor  # noqa: E402
-from rclpy.duration import Duration  # noqa: E402
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
-from rosbags.highlevel import AnyReader  # noqa: E402
-from rosbags.typesys import Stores, get_typestore  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-from std_msgs.msg import String  # noqa: E402
-from mcap_ros2.reader import read_ros2_messages  # noqa: E402
+import pytest
+import rclpy
+import yaml
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from nav_msgs.msg import Odometry
+from rclpy.context import Context
+from rclpy.parameter import Parameter
+from rclpy.experimental import EventsExecutor
+from rclpy.duration import Duration
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, LivelinessPolicy, QoSProfile, ReliabilityPolicy
+from rosbags.highlevel import AnyReader
+from rosbags.typesys import Stores, get_typestore
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from std_msgs.msg import String
+from mcap_ros2.reader import read_ros2_messages
 
-from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
-from quad_bag.reader import BagReader  # noqa: E402
-from quad_bag.writer import BagWriter, recover  # noqa: E402
-from quad_msgs_py.lockstep.graph_node import rclpy_qos  # noqa: E402
-from quad_msgs_py.topics import QosProfile  # noqa: E402
-from quad_bag.nodes.recorder_node import create_recorder, from_rclpy  # noqa: E402
-from quad_bag.recorder_params import (PUBLISHER_QOS, RECORDER_QOS, FinalStatus,  # noqa: E402
+from quad_msgs_py.parameters import ConfigError, ParameterError
+from quad_bag.reader import BagReader
+from quad_bag.writer import BagWriter, recover
+from quad_msgs_py.lockstep.graph_node import rclpy_qos
+from quad_msgs_py.topics import QosProfile
+from quad_bag.nodes.recorder_node import create_recorder, from_rclpy
+from quad_bag.recorder_params import (PUBLISHER_QOS, RECORDER_QOS, FinalStatus,
                                       RecorderParams, default_bag_name, final_status, request_for, sim_log_time)
 
 TOPICS = {"/quad/odom": Odometry, "/quad/sim/params": JointState, "/clock": Clock}

@@ -11,7 +11,7 @@ import pytest
 from conftest import CONFIG, ROOT
 from quad_msgs_py.jit import Fields
 from quad_mrac.attitude_controller_template import ATTITUDE_CONTROLLERS
-from quad_mrac.position_controller_template import POSITION_CONTROLLERS, PositionController
+from quad_mrac.position_controller_template import POSITION_CONTROLLERS
 from quad_mrac.registry import Registry
 from quad_mrac.trajectory_template import TRAJECTORIES
 

@@ -12,16 +12,16 @@ from pathlib import Path
 
 import pytest
 import yaml
+from quad_msgs_py.jit import cache_dir
+from quad_msgs_py.topics import GRAPH_STATUS, GRAPH_TOPICS
+from quad_run.launcher.graph import NODE_MODULES, RECORDER_MODULE
+from quad_run.paths import find_root
 
 ROOT = Path(__file__).resolve().parents[1]
 PYTHON = str(ROOT / ".venv" / "bin" / "python")
 SRC = ROOT / "ros2_ws" / "src"
 PACKAGES = ("quad_msgs_py", "quad_sim", "quad_mrac", "quad_bag", "quad_run")
 
-from quad_msgs_py.jit import cache_dir  # noqa: E402
-from quad_msgs_py.topics import GRAPH_STATUS, GRAPH_TOPICS  # noqa: E402
-from quad_run.launcher.graph import NODE_MODULES, RECORDER_MODULE  # noqa: E402
-from quad_run.paths import find_root  # noqa: E402
 
 # Keys rosdep resolves on Ubuntu 24.04 from ros/rosdistro (rosdep/python.yaml: python3-numpy,
 # -scipy, -yaml, -matplotlib, -psutil, -pytest; the Jazzy distribution: the ROS packages).
@@ -97,11 +97,10 @@ def test_every_node_and_every_command_has_a_console_entry_point():
     for module in (*NODE_MODULES.values(), RECORDER_MODULE):
         assert f"{module}:main" in points, f"no console entry point runs {module}"
     commands = {p.stem for p in (ROOT / "scripts").glob("*.py") if not p.stem.startswith("bench_")}
-    targets = {t.split(":")[0] for t in points}
     for command in commands:
         wrapper = (ROOT / "scripts" / f"{command}.py").read_text()
-        module = re.search(r"from (quad_run\.[\w.]+) import main", wrapper)
-        assert module and module[1] in targets, f"scripts/{command}.py has no console entry point"
+        called = re.search(r"from (quad_run\.[\w.]+) import (\w+)", wrapper)
+        assert called and f"{called[1]}:{called[2]}" in points, f"scripts/{command}.py has no console entry point"
 
 
 def test_shipped_files_are_found_in_a_checkout_and_in_an_install_prefix(tmp_path):

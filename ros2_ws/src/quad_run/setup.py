@@ -37,7 +37,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'quad-launch = quad_run.cli.launch:main',
+            'quad-launch = quad_run.cli:launch',
             'quad-simulate = quad_run.cli.simulate:main',
             'quad-analyze = quad_run.cli.analyze:main',
             'quad-compare = quad_run.cli.compare:main',

@@ -43,12 +43,12 @@ import psutil
 
 from quad_msgs_py.run_status import DONE, EXIT_FAILED, EXIT_OK
 from quad_msgs_py.topics import NODE_NAMES, RECORDER
+from quad_run.launcher.graph import LAUNCH_COMMAND
 from quad_run.launcher.shm import ShmLedger, is_port
 from quad_run.launcher.supervisor import ESCALATED
 from quad_run.paths import ROOT, RUNS_DIR
 
-PYTHON = sys.executable
-LAUNCH = [PYTHON, "-m", "quad_run.cli.launch"]
+LAUNCH = LAUNCH_COMMAND
 NODES = (*NODE_NAMES, RECORDER)
 CASES = (*(f"kill:{n}" for n in NODES), "sigint", "sigterm", "sigstop:attitude_controller")
 _DOMAIN = re.compile(r"ROS_DOMAIN_ID=(\d+)")

@@ -17,7 +17,6 @@ from typing import Any
 
 import numpy as np
 
-import quad_msgs_py.lockstep  # noqa: F401  (AMENT_PREFIX_PATH, ROS_DISTRO before rclpy)
 import rclpy
 from rclpy.context import Context
 from rclpy.experimental import EventsExecutor

@@ -20,47 +20,39 @@ process with other nodes: :func:`create_recorder`, then spin until ``finished``.
 """
 from __future__ import annotations
 
-import os
 import sys
 
-if __name__ == "__main__":  # its own process: Ctrl-C while the imports below load is one line, exit 130
-    from quad_msgs_py.early_signals import install
-    install()
+import time
+from typing import Any, Callable
 
-os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
-os.environ.setdefault("ROS_DISTRO", "jazzy")
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
 
-import time  # noqa: E402
-from typing import Any, Callable  # noqa: E402
+from quad_msgs_py.lockstep import local_bus
+from rclpy.serialization import deserialize_message
 
-from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from rclpy.clock import Clock, ClockType  # noqa: E402
-from rclpy.node import Node  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-from rclpy.qos import QoSProfile  # noqa: E402
-
-from quad_msgs_py.lockstep import local_bus  # noqa: E402
-from rclpy.serialization import deserialize_message  # noqa: E402
-
-from quad_msgs_py.lockstep.graph_node import (Handshake, foreign_publishers, rclpy_qos, ros_name,  # noqa: E402
+from quad_msgs_py.lockstep.graph_node import (Handshake, foreign_publishers, rclpy_qos, ros_name,
                                               signed_members)
-from quad_msgs_py.lockstep.ticks import TickSchedule  # noqa: E402
-from quad_msgs_py.rates import LockstepRates  # noqa: E402
-from quad_msgs_py.validation import Conflict, Rejected  # noqa: E402
-from quad_msgs_py.lockstep.handshake import ABORT, CLOSED, PUBLISHED, RECORDS, RUNNING  # noqa: E402
-from quad_msgs_py.lockstep.ros_parameters import CheckedParameters, declare_parameters  # noqa: E402
-from quad_msgs_py.lockstep.runner import run_node  # noqa: E402
-from quad_msgs_py.parameters import ConfigError, flatten  # noqa: E402
-from quad_msgs_py.run_status import EXIT_DISK_FULL, EXIT_FAILED, disk_full  # noqa: E402
-from quad_msgs_py.run_token import RunToken  # noqa: E402
-from quad_msgs_py.codecs import new_status, stamp_of  # noqa: E402
-from quad_msgs_py.topics import (CLOCK, DIAGNOSTICS, GRAPH_QOS, GRAPH_TOPICS, NODE_NAMES, ODOM, PARAMETER_EVENTS,  # noqa: E402
+from quad_msgs_py.lockstep.ticks import TickSchedule
+from quad_msgs_py.rates import LockstepRates
+from quad_msgs_py.validation import Conflict, Rejected
+from quad_msgs_py.lockstep.handshake import ABORT, CLOSED, PUBLISHED, RECORDS, RUNNING
+from quad_msgs_py.lockstep.ros_parameters import CheckedParameters, declare_parameters
+from quad_msgs_py.lockstep.runner import run_node
+from quad_msgs_py.parameters import ConfigError, flatten
+from quad_msgs_py.run_status import EXIT_DISK_FULL, EXIT_FAILED, disk_full
+from quad_msgs_py.run_token import RunToken
+from quad_msgs_py.codecs import new_status, stamp_of
+from quad_msgs_py.topics import (CLOCK, DIAGNOSTICS, GRAPH_QOS, GRAPH_TOPICS, NODE_NAMES, ODOM, PARAMETER_EVENTS,
                                  RECORDED, RECORDED_EVERY, RECORDER, SIMULATOR, QosProfile, graph_name,
                                  message_class)
-from quad_bag.reader import BagError  # noqa: E402
-from quad_bag.screen import Screen, foreign_topic  # noqa: E402
-from quad_bag.writer import BagWriter  # noqa: E402
-from quad_bag.recorder_params import (LOCKSTEP_TOPICS, RECORDER_QOS, FinalStatus, RecorderParams,  # noqa: E402
+from quad_bag.reader import BagError
+from quad_bag.screen import Screen, foreign_topic
+from quad_bag.writer import BagWriter
+from quad_bag.recorder_params import (LOCKSTEP_TOPICS, RECORDER_QOS, FinalStatus, RecorderParams,
                                       default_bag_name, event_order, final_status, qos_yaml, request_for, sim_log_time)
 
 DRAIN_PERIOD = 0.01  # how often a closing recorder checks whether it may close [s]

@@ -8,9 +8,6 @@ from __future__ import annotations
 
 import sys
 
-if __name__ == "__main__":  # its own process: Ctrl-C while the imports below load is one line, exit 130
-    from quad_msgs_py.early_signals import install
-    install()
 from typing import Any, Sequence
 
 from quad_msgs_py.lockstep.graph_node import GraphNode

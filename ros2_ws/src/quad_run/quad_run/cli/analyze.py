@@ -41,15 +41,15 @@ import time
 from pathlib import Path
 from typing import Any, Sequence
 
-from quad_run.paths import DEFAULT_CONFIG, ROOT  # noqa: E402
-from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
-from quad_run.analysis import figures  # noqa: E402
-from quad_run.analysis.bag_series import launcher_params, read_recorded_run, recorded_metrics  # noqa: E402
-from quad_run.analysis.metrics import WINDOW_ARTICLE, WINDOW_GIVEN, WINDOW_WHOLE, TimeSeries, run_metrics  # noqa: E402
-from quad_run.run_config import OFFLINE_PARAMS, RunConfig, load_run_config  # noqa: E402
-from quad_bag.reader import BagError, being_written  # noqa: E402
-from quad_msgs_py.run_status import DONE, EXIT_CONFIG, EXIT_FAILED, EXIT_OK  # noqa: E402
-from quad_run.sweep.store import PARQUET as SWEEP_RESULTS  # noqa: E402
+from quad_run.paths import DEFAULT_CONFIG, ROOT
+from quad_msgs_py.parameters import ConfigError, ParameterError
+from quad_run.analysis import figures
+from quad_run.analysis.bag_series import launcher_params, read_recorded_run, recorded_metrics
+from quad_run.analysis.metrics import WINDOW_ARTICLE, WINDOW_GIVEN, WINDOW_WHOLE, TimeSeries, run_metrics
+from quad_run.run_config import OFFLINE_PARAMS, RunConfig, load_run_config
+from quad_bag.reader import BagError, being_written
+from quad_msgs_py.run_status import DONE, EXIT_CONFIG, EXIT_FAILED, EXIT_OK
+from quad_run.sweep.store import PARQUET as SWEEP_RESULTS
 
 SERIES_FILE = "series.npz"  # what scripts/simulate.py writes
 ORIGIN_LAUNCHER, ORIGIN_GIVEN, ORIGIN_DEFAULT, ORIGIN_OFFLINE = "launcher", "given", "default", "offline"

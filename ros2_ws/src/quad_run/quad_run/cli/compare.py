@@ -25,15 +25,12 @@ from pathlib import Path
 from typing import Sequence
 
 
-from quad_run.cli import analyze  # noqa: E402
-from quad_run.paths import DEFAULT_CONFIG, ROOT, RUNS_DIR  # noqa: E402
-from quad_run.launcher.graph import prepare  # noqa: E402
-from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
-from quad_run.offline.experiments import EXPERIMENTS  # noqa: E402
-from quad_msgs_py.run_status import EXIT_CONFIG, EXIT_FAILED, EXIT_OK  # noqa: E402
-
-LAUNCH = ["-m", "quad_run.cli.launch"]
-
+from quad_run.cli import analyze
+from quad_run.paths import DEFAULT_CONFIG, ROOT, RUNS_DIR
+from quad_run.launcher.graph import LAUNCH_COMMAND, prepare
+from quad_msgs_py.parameters import ConfigError, ParameterError
+from quad_run.offline.experiments import EXPERIMENTS
+from quad_msgs_py.run_status import EXIT_CONFIG, EXIT_FAILED, EXIT_OK
 
 def parse_args(argv: Sequence[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -65,7 +62,7 @@ def selected(only: str | None) -> dict[str, list[str]]:
 
 
 def launch_command(args: argparse.Namespace, overrides: Sequence[str], out: Path) -> list[str]:
-    cmd = [sys.executable, *LAUNCH, "--config", args.config, "--out", str(out)]
+    cmd = [*LAUNCH_COMMAND, "--config", args.config, "--out", str(out)]
     cmd += [] if args.per_node else ["--composed"]
     cmd += ["--duration", repr(args.duration)] if args.duration is not None else []
     for text in [*overrides, *args.set]:

@@ -47,22 +47,18 @@ import tempfile
 import time
 from pathlib import Path
 
-from quad_msgs_py.early_signals import install
-
-install("launch.py")  # before the heavy imports (the console script's first moment; scripts/launch.py's is earlier)
-
-from quad_run.paths import DEFAULT_CONFIG, RUNS_DIR  # noqa: E402
-from quad_run.launcher.domain import DOMAIN_RANGE, DomainBusy, DomainLease  # noqa: E402
-from quad_run.launcher.graph import (DISCOVERY_RANGES, NODE_MODULES, check_namespace, child_environment,  # noqa: E402
+from quad_run.paths import DEFAULT_CONFIG, RUNS_DIR
+from quad_run.launcher.domain import DOMAIN_RANGE, DomainBusy, DomainLease
+from quad_run.launcher.graph import (DISCOVERY_RANGES, NODE_MODULES, check_namespace, child_environment,
                                      composed_command, node_class, node_command, prepare, ros_args)
-from quad_run.launcher.run_metrics import run_metrics_from_status  # noqa: E402
-from quad_run.launcher.shm import ShmLedger  # noqa: E402
-from quad_run.launcher.supervisor import Child, Progress, stop_all  # noqa: E402
-from quad_msgs_py.parameters import ConfigError, ParameterError, parse_set_at  # noqa: E402
-from quad_msgs_py.run_token import RUN_NONCE_ENV, RUN_NONCE_FILE, RUN_TOKEN_ENV  # noqa: E402
-from quad_msgs_py.run_status import (ABORTED, DONE, EXIT_CONFIG, EXIT_DISK_FULL, EXIT_FAILED, EXIT_OK,  # noqa: E402
+from quad_run.launcher.run_metrics import run_metrics_from_status
+from quad_run.launcher.shm import ShmLedger
+from quad_run.launcher.supervisor import Child, Progress, stop_all
+from quad_msgs_py.parameters import ConfigError, ParameterError, parse_set_at
+from quad_msgs_py.run_token import RUN_NONCE_ENV, RUN_NONCE_FILE, RUN_TOKEN_ENV
+from quad_msgs_py.run_status import (ABORTED, DONE, EXIT_CONFIG, EXIT_DISK_FULL, EXIT_FAILED, EXIT_OK,
                                       EXIT_STATUSES, disk_full)
-from quad_msgs_py.topics import RECORDER, SIMULATOR  # noqa: E402
+from quad_msgs_py.topics import RECORDER, SIMULATOR
 
 STOP_GRACE = 10.0  # s: after the simulator ends (or a stop), how long the others may take to finish
 

@@ -12,7 +12,7 @@ import dataclasses
 import sys
 import typing
 
-from quad_run.paths import DOCS_DIR  # noqa: E402
+from quad_run.paths import DOCS_DIR
 from quad_msgs_py.parameters import WILDCARD, ParameterSchedule, field_comments, is_live
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.topics import ATTITUDE_CONTROLLER, POSITION_CONTROLLER, RECORDER

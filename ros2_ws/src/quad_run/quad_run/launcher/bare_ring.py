@@ -27,22 +27,20 @@ import argparse
 import json
 import sys
 import time
-from pathlib import Path
 
-import quad_msgs_py.lockstep  # noqa: E402,F401
-import rclpy  # noqa: E402
-from rclpy.experimental import EventsExecutor  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
 
-from quad_msgs_py import codecs  # noqa: E402
-from quad_msgs_py.lockstep import handshake as hs  # noqa: E402
-from quad_msgs_py.lockstep import local_bus  # noqa: E402
-from quad_msgs_py.lockstep.local_bus import LocalBus  # noqa: E402
-from quad_msgs_py.lockstep.graph_node import GraphNode, Handshake, start_blockers  # noqa: E402
-from quad_msgs_py.lockstep.ticks import TickSchedule  # noqa: E402
-from quad_msgs_py.lockstep.runner import StopSignals, spin_until_finished  # noqa: E402
-from quad_msgs_py.run_status import ABORTED, DONE, EXIT_CODES  # noqa: E402
-from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_TELEMETRY, CLOCK,  # noqa: E402
+from quad_msgs_py import codecs
+from quad_msgs_py.lockstep import handshake as hs
+from quad_msgs_py.lockstep import local_bus
+from quad_msgs_py.lockstep.local_bus import LocalBus
+from quad_msgs_py.lockstep.graph_node import GraphNode, Handshake, start_blockers
+from quad_msgs_py.lockstep.ticks import TickSchedule
+from quad_msgs_py.lockstep.runner import StopSignals, spin_until_finished
+from quad_msgs_py.run_status import ABORTED, DONE, EXIT_CODES
+from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_TELEMETRY, CLOCK,
                                  DELTA_HAT, GRAPH_TOPICS, MOTOR_CMD, MRAC_TELEMETRY, NODE_NAMES, ODOM, REFERENCE,
                                  SIMULATOR, TRAJECTORY_GENERATOR)
 

@@ -12,24 +12,18 @@ from __future__ import annotations
 
 import sys
 
-if __name__ == "__main__":  # its own process: Ctrl-C while the imports below load is one line, exit 130
-    from quad_msgs_py.early_signals import install
-    install()
-from pathlib import Path
+import rclpy
+from rclpy.experimental import EventsExecutor
+from rclpy.signals import SignalHandlerOptions
 
-import quad_msgs_py.lockstep  # noqa: E402,F401  (sets AMENT_PREFIX_PATH / ROS_DISTRO before rclpy)
-import rclpy  # noqa: E402
-from rclpy.experimental import EventsExecutor  # noqa: E402
-from rclpy.signals import SignalHandlerOptions  # noqa: E402
-
-from quad_run.launcher.graph import NODE_MODULES, node_class  # noqa: E402
-from quad_msgs_py.lockstep import local_bus  # noqa: E402
-from quad_msgs_py.lockstep.graph_node import share_clock  # noqa: E402
-from quad_msgs_py.lockstep.local_bus import LocalBus  # noqa: E402
-from quad_msgs_py.lockstep.runner import StopSignals, flush, spin_until_finished  # noqa: E402
-from quad_msgs_py.parameters import ConfigError, ParameterError  # noqa: E402
-from quad_msgs_py.run_status import EXIT_CONFIG  # noqa: E402
-from quad_msgs_py.topics import SIMULATOR  # noqa: E402
+from quad_run.launcher.graph import NODE_MODULES, node_class
+from quad_msgs_py.lockstep import local_bus
+from quad_msgs_py.lockstep.graph_node import share_clock
+from quad_msgs_py.lockstep.local_bus import LocalBus
+from quad_msgs_py.lockstep.runner import StopSignals, flush, spin_until_finished
+from quad_msgs_py.parameters import ConfigError, ParameterError
+from quad_msgs_py.run_status import EXIT_CONFIG
+from quad_msgs_py.topics import SIMULATOR
 
 
 def main() -> int:

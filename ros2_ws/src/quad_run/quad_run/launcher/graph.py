@@ -19,6 +19,7 @@ from typing import Any, Iterable, Sequence
 
 import yaml
 
+from quad_msgs_py import early_signals
 from quad_msgs_py.lockstep.runner import LAUNCHER_PID
 from quad_msgs_py.parameters import (ConfigError, ParameterSchedule, ScheduledChange, WILDCARD, load_params_file,
                                      node_instances, params_tree, parse_entry, parse_override, split_shared)
@@ -36,6 +37,7 @@ NODE_MODULES = {
     ATTITUDE_CONTROLLER: "quad_mrac.nodes.attitude_controller_node",
 }
 RECORDER_MODULE = "quad_bag.nodes.recorder_node"
+LAUNCH_COMMAND = early_signals.command("quad_run.cli.launch")  # a launcher run in a process of its own
 ALL_NODES = (*NODE_MODULES, RECORDER)
 
 
@@ -189,12 +191,12 @@ def node_command(name: str, params_file: Path, namespace: str = "") -> list[str]
     /clock reader beside the recording one, and twice in tests the recording one fell behind and
     then received no more /clock (the recorder closed with /clock messages missing)."""
     module = RECORDER_MODULE if name == RECORDER else NODE_MODULES[name]
-    return [sys.executable, "-m", module, *ros_args(params_file, name, name != RECORDER, namespace)]
+    return [*early_signals.command(module), *ros_args(params_file, name, name != RECORDER, namespace)]
 
 
 def composed_command(params_file: Path, with_recorder: bool, namespace: str = "",
                      externals: Iterable[str] = ()) -> list[str]:
     """The composed process (quad_run.launcher.composed): every node but ``externals``."""
-    return [sys.executable, "-m", "quad_run.launcher.composed", *(["--recorder"] if with_recorder else []),
+    return [*early_signals.command("quad_run.launcher.composed"), *(["--recorder"] if with_recorder else []),
             *[f"--external={name}" for name in externals], *ros_args(params_file, namespace=namespace)]
 

@@ -31,7 +31,7 @@ EXPERIMENTS: dict[str, list[str]] = {
 
 def run_offline(cfg: RunConfig, out: Path | None, progress: ProgressCallback | None = None) -> dict:
     """Run ``cfg`` through the closed loop; write out/series.npz and out/metrics.json (if ``out``)."""
-    from quad_run.offline.closed_loop import ClosedLoop  # noqa: E402 (its kernels compile on import: after the checks)
+    from quad_run.offline.closed_loop import ClosedLoop  # its kernels compile on import: after the checks
     loop = ClosedLoop(cfg)
     result = loop.run(progress)
     metrics = run_metrics(result.series, cfg, result.status, result.reason, result.wall_s)

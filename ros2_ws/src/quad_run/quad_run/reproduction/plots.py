@@ -8,12 +8,12 @@ from typing import TYPE_CHECKING, Sequence
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from quad_msgs_py import state as S  # noqa: E402
-from quad_run.offline.experiments import EXPERIMENTS  # noqa: E402
-from quad_run.reproduction.flights import MASS_STEP, Flight  # noqa: E402
+from quad_msgs_py import state as S
+from quad_run.offline.experiments import EXPERIMENTS
+from quad_run.reproduction.flights import MASS_STEP, Flight
 
 if TYPE_CHECKING:
     from quad_run.reproduction.flights import Reproduction

@@ -3,7 +3,7 @@
 Runs in a Ray worker. The offline flight is quad_run.offline.experiments.run_offline on the
 RunConfig the driver validated; the numba kernels load from the on-disk cache of quad_msgs_py.jit
 once per worker process (Ray reuses a worker for the next task, so the imports and the loaded
-machine code stay). A graph flight is ``python -m quad_run.cli.launch`` with its own leased ROS
+machine code stay). A graph flight is a launcher run (``LAUNCH_COMMAND``) with its own leased ROS
 domain and a bag, whose metrics.json becomes the row. A flight that diverges is a row with its
 status; one that raises is a row with status ``failed`` and the reason: never a crashed sweep.
 """
@@ -14,7 +14,6 @@ import os
 import shutil
 import socket
 import subprocess
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,9 +43,10 @@ def _offline(task: FlightTask) -> dict[str, Any]:
 
 
 def _graph(task: FlightTask) -> dict[str, Any]:
+    from quad_run.launcher.graph import LAUNCH_COMMAND
     out = Path(task.out)
     shutil.rmtree(out, ignore_errors=True)  # a flight cut short by an earlier interrupted sweep
-    cmd = [sys.executable, "-m", "quad_run.cli.launch", "--config", task.config, "--out", str(out),
+    cmd = [*LAUNCH_COMMAND, "--config", task.config, "--out", str(out),
            "--duration", repr(task.cfg.simulator.duration)]
     cmd += [arg for text in task.overrides for arg in ("--set", text)]
     cmd += ["--composed"] if task.engine == COMPOSED else []

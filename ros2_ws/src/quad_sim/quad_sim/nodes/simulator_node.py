@@ -21,9 +21,6 @@ from __future__ import annotations
 import json
 import sys
 
-if __name__ == "__main__":  # its own process: Ctrl-C while the imports below load is one line, exit 130
-    from quad_msgs_py.early_signals import install
-    install()
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
