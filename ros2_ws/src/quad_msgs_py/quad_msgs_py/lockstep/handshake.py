@@ -49,6 +49,11 @@ PUB, MATCHED = "pub.", "matched."
 RECORDS = "records"  # the recorder's ``ready`` key: the graph topics it records, comma-separated
 
 
+def absent(reports: Mapping[str, object], expected: Iterable[str], expect_recorder: bool) -> list[str]:
+    """The expected nodes (and the recorder, if ``expect_recorder``) that have not reported."""
+    return [n for n in (*expected, *([RECORDER] if expect_recorder else [])) if n not in reports]
+
+
 def start_blockers(reports: Mapping[str, Mapping[str, str]], expected: Iterable[str],
                    graph_subscriptions: Mapping[str, list[str]], expect_recorder: bool,
                    graph_publishers: Mapping[str, int] | None = None) -> list[str]:
@@ -59,8 +64,7 @@ def start_blockers(reports: Mapping[str, Mapping[str, str]], expected: Iterable[
     graph_subscriptions: topic -> names of the nodes of every subscription the graph shows on it
     (one entry per subscription); graph_publishers: topic -> publishers the graph shows on it (at
     least one is always needed)."""
-    expected = [*expected, *([RECORDER] if expect_recorder else [])]
-    blockers = [f"node '{n}' has not reported" for n in expected if n not in reports]
+    blockers = [f"node '{n}' has not reported" for n in absent(reports, expected, expect_recorder)]
     publishers = graph_publishers or {}
     for node, values in sorted(reports.items()):
         for key, value in values.items():
@@ -83,9 +87,9 @@ def start_blockers(reports: Mapping[str, Mapping[str, str]], expected: Iterable[
     if expect_recorder:
         records = reports.get(RECORDER, {}).get(RECORDS)  # its include/exclude (all until it reported)
         wanted = [t.name for t in GRAPH_TOPICS] if records is None else [t for t in records.split(",") if t]
-        absent = [t for t in wanted if RECORDER not in graph_subscriptions.get(t, [])]
-        if absent:
-            blockers.append(f"{RECORDER} does not subscribe to {', '.join(absent)}")
+        unsubscribed = [t for t in wanted if RECORDER not in graph_subscriptions.get(t, [])]
+        if unsubscribed:
+            blockers.append(f"{RECORDER} does not subscribe to {', '.join(unsubscribed)}")
     return blockers
 
 

@@ -51,13 +51,13 @@ from quad_run.paths import DEFAULT_CONFIG, RUNS_DIR
 from quad_run.launcher.domain import DOMAIN_RANGE, DomainBusy, DomainLease
 from quad_run.launcher.graph import (DISCOVERY_RANGES, NODE_MODULES, check_namespace, child_environment,
                                      composed_command, node_class, node_command, prepare, ros_args)
+from quad_run.launcher.outcome import CHECKED, Finding, final, forced_status, verdict
 from quad_run.launcher.run_metrics import run_metrics_from_status
 from quad_run.launcher.shm import ShmLedger
 from quad_run.launcher.supervisor import Child, Progress, stop_all
 from quad_msgs_py.parameters import ConfigError, ParameterError, parse_set_at
 from quad_msgs_py.run_token import RUN_NONCE_ENV, RUN_NONCE_FILE, RUN_TOKEN_ENV
-from quad_msgs_py.run_status import (ABORTED, DONE, EXIT_CONFIG, EXIT_DISK_FULL, EXIT_FAILED, EXIT_OK,
-                                      EXIT_STATUSES, disk_full)
+from quad_msgs_py.run_status import (EXIT_CONFIG, EXIT_DISK_FULL, EXIT_STATUSES, disk_full)
 from quad_msgs_py.topics import RECORDER, SIMULATOR
 
 STOP_GRACE = 10.0  # s: after the simulator ends (or a stop), how long the others may take to finish
@@ -228,9 +228,9 @@ class Launch:
     def _start(self, name: str, cmd: list[str], env: dict[str, str]) -> None:
         self.children.append(Child(name, cmd, env, self.out / "logs" / f"{name}.log", self.progress.line))
 
-    def _supervise(self) -> str | None:
+    def _supervise(self) -> Finding | None:
         """Wait for the run to end (the simulator's exit, or with an external simulator every child's),
-        then for the others; returns what died."""
+        then for the others; returns what died, if anything did."""
         simulator_here = self.args.composed or SIMULATOR not in self.externals
         main = self.children[-1] if simulator_here else None  # the simulator, or the composed graph
         ended_at = None
@@ -245,7 +245,7 @@ class Launch:
                 if self.stop_signal:
                     return None
                 if main is None and not self.progress.started.is_set() and time.monotonic() > join_deadline:
-                    return f"node '{SIMULATOR}' has not reported within {self.discovery_timeout:g} s"
+                    return Finding("simulator_not_joined", {"node": SIMULATOR, "timeout": self.discovery_timeout})
                 for child in self.children:
                     code = child.returncode
                     # nodes exit 0 only after the simulator's end (one that did earlier would be caught
@@ -254,10 +254,11 @@ class Launch:
                     if not ok:
                         what = ("the composed graph process" if child.name == "graph" else f"node '{child.name}'")
                         if child.name == RECORDER and code == EXIT_DISK_FULL:
-                            died = f"disk full: the recorder could not write the bag {self.bag}"
+                            died = Finding("disk_full", {"bag": self.bag})
                         else:
-                            died = f"{what} {'refused its parameters' if code == EXIT_CONFIG else 'died'} ({child.describe_exit()})"
-                        print(f"[launch] {died}: stopping the others", file=sys.stderr)
+                            died = Finding("node_refused_parameters" if code == EXIT_CONFIG else "node_died",
+                                           {"what": what, "exit": child.describe_exit()})
+                        print(f"[launch] {died.line}: stopping the others", file=sys.stderr)
                         return died
                 if ended_at is None and main is not None and main.returncode is not None:
                     ended_at = time.monotonic()
@@ -271,11 +272,12 @@ class Launch:
             stop_all([main] if main else [], STOP_GRACE, first)
             stop_all(self.children, STOP_GRACE, first)
 
-    def _recover_bag(self) -> str:
+    def _recover_bag(self) -> tuple[str, bool]:
         """A bag the recorder did not close (it was killed): rewrite it complete from every intact
-        chunk (quad_bag.writer.recover), so every reader opens it; returns what was done."""
+        chunk (quad_bag.writer.recover), so every reader opens it; returns what was done, and
+        whether a full disk kept it from being done."""
         if self.bag is None or not self.bag.is_dir() or (self.bag / "metadata.yaml").is_file():
-            return ""
+            return "", False
         from quad_bag.reader import BagError
         from quad_bag.writer import recover
         written = sum(f.stat().st_size for f in self.bag.glob("*.mcap"))
@@ -285,18 +287,18 @@ class Launch:
                     f"({free} bytes free at {self.bag}, {written} written); its complete chunks stay as written "
                     f"(python -m quad_bag.writer recover {self.bag} once there is room)")
             print(f"[launch] {note}", file=sys.stderr)
-            return note
+            return note, True
         try:
             found = recover(self.bag)
         except BagError as exc:
-            return f"bag not closed by the recorder and not recoverable: {exc}"
+            return f"bag not closed by the recorder and not recoverable: {exc}", False
         except OSError as exc:
             what = "disk full" if disk_full(exc) else exc.strerror or str(exc)
-            return f"{what}: bag not closed by the recorder and not recovered ({exc}); left as written"
+            return f"{what}: bag not closed by the recorder and not recovered ({exc}); left as written", disk_full(exc)
         note = (f"bag not closed by the recorder: recovered {sum(found.counts.values())} messages from its "
                 f"complete chunks ({found.dropped_bytes} damaged bytes dropped; the chunk being filled was lost)")
         print(f"[launch] {note}", file=sys.stderr)
-        return note
+        return note, False
 
     def _bag_missing(self, setup, published: dict[str, int]) -> dict[str, int]:
         """Per topic the recorder records (its include/exclude), how many of the messages the nodes
@@ -312,35 +314,42 @@ class Launch:
             return {}
         return {t: n - counts.get(t, 0) for t, n in published.items() if n > counts.get(t, 0)}
 
-    def _report(self, setup, status_file: Path, died: str | None) -> int:
-        """metrics.json (and status.json if the simulator wrote none), the one-line verdict, the
-        exit status. Whatever fails on the way (an unreadable bag, a full disk) becomes part of the
-        reason: the launcher never ends a run with a traceback."""
+    def _report(self, setup, status_file: Path, died: Finding | None) -> int:
+        """metrics.json (and status.json if the simulator wrote none), the findings' lines, the exit
+        status (quad_run.launcher.outcome). Whatever fails on the way (an unreadable bag, a full
+        disk) becomes part of the reason: the launcher never ends a run with a traceback."""
+        findings = [died] if died else []
         try:
             status = json.loads(status_file.read_text()) if status_file.is_file() else None
         except (OSError, ValueError) as exc:
-            status, died = None, "; ".join(filter(None, [died, f"status.json unreadable: {exc}"]))
+            status = None
+            findings.append(Finding("status_unreadable", {"error": exc}))
         try:
-            bag_note = self._recover_bag()
+            bag_note, recovery_disk_full = self._recover_bag()
         except OSError as exc:
-            bag_note = f"bag not recovered: {exc}"
+            bag_note, recovery_disk_full = f"bag not recovered: {exc}", disk_full(exc)
+        if recovery_disk_full and not any(f.way == "disk_full" for f in findings):
+            findings.append(Finding("bag_not_recovered_disk_full", {"note": bag_note.split(";")[0]}))
+        deaths = "; ".join(f.line for f in findings) or None
         try:
-            metrics = run_metrics_from_status(setup.run, status, self.bag, died, self.stop_signal,
+            metrics = run_metrics_from_status(setup.run, status, self.bag, deaths, self.stop_signal,
                                               self.args.check_offline)
         except Exception as exc:  # noqa: BLE001 (the report must be written whatever broke)
-            metrics = run_metrics_from_status(setup.run, status, None, died, self.stop_signal)
+            metrics = run_metrics_from_status(setup.run, status, None, deaths, self.stop_signal)
             metrics["bag_error"] = f"{type(exc).__name__}: {exc}"
         metrics["shm_removed"] = len(self.shm_removed)  # FastDDS files its dead processes left in /dev/shm
         if bag_note:
             metrics["bag_note"] = bag_note
-            if bag_note.startswith("disk full") and "disk full" not in metrics["reason"]:
-                metrics["reason"] = f"{metrics['reason']}; {bag_note.split(';')[0]}"
-            if bag_note.startswith("disk full") and metrics["status"] == DONE:  # the recorder's abort came
-                metrics["status"] = ABORTED  # after the simulator's end: a run without its bag is not done
-        missing = self._bag_missing(setup, metrics["published"])
-        if missing:
-            metrics["bag_missing"] = missing
-            print(f"[launch] WARNING: the bag lacks messages that were published: {missing}", file=sys.stderr)
+        if self.stop_signal:
+            findings.append(Finding("interrupted", {"signal": self.stop_signal}))
+        absent = set((status or {}).get("absent", ()))  # the expected nodes that never reported
+        if died and died.way == "simulator_not_joined":
+            absent.add(SIMULATOR)
+        findings += self._checks(setup, metrics, absent)
+        metrics["status"] = forced_status(findings, metrics["status"])
+        findings.append(final(metrics["status"], metrics["reason"]))
+        ending = verdict(findings)
+        metrics["ending"] = ending.way
         if status is None:  # the simulator wrote none (it died, or never started ticking): ours
             status = {k: metrics.get(k) for k in ("status", "reason", "ticks", "wall_s", "published")}
             status["written_by"] = "launcher"
@@ -351,31 +360,34 @@ class Launch:
             self._write(status_file, status)
         self._write(self.out / "metrics.json", metrics)
         print(json.dumps(metrics, indent=2))
-        print(f"[launch] {metrics['status']}: {metrics['reason']} (metrics: {self.out / 'metrics.json'})",
-              file=sys.stderr)
-        for name in self.externals:
-            if f"node '{name}' has not reported" in metrics["reason"]:
-                print(f"[launch] external node '{name}' never joined (waited the simulator's discovery_timeout, "
-                      f"{self.discovery_timeout:g} s)", file=sys.stderr)
-        if self.stop_signal:
-            return 128 + self.stop_signal
+        for finding in findings:
+            if finding.way in CHECKED:
+                print(f"[launch] {finding.line}", file=sys.stderr)
+        print(f"[launch] {findings[-1].line} (metrics: {self.out / 'metrics.json'})", file=sys.stderr)
+        return ending.exit_code()
+
+    def _checks(self, setup, metrics: dict, absent: set[str]) -> list[Finding]:
+        """The findings of the launcher's own checks once the run has ended: external nodes that
+        never joined (``absent``: the nodes that never reported), untrusted messages, a graph that
+        differs from the offline runner, a lossy bag."""
+        found = [Finding("external_not_joined", {"node": name, "timeout": self.discovery_timeout})
+                 for name in self.externals if name in absent]
         untrusted = {k: metrics.get(k) or 0 for k in ("rejected", "intrusions")}
         untrusted["foreign"] = sum((metrics.get("foreign") or {}).values())
         if any(untrusted.values()) and not self.args.tolerate_rejected:
-            print(f"[launch] FAILED: {untrusted['rejected']} input messages rejected, {untrusted['intrusions']} "
-                  f"foreign handshake/status messages or publishers, {untrusted['foreign']} foreign messages kept "
-                  f"apart in the bag (--tolerate-rejected to accept such a run)", file=sys.stderr)
-            return EXIT_FAILED
+            found.append(Finding("untrusted", untrusted))
         if self.args.check_offline:
             diff = metrics["offline_difference"] or {"series": None}
             bad = {k: v for k, v in diff.items() if v != 0.0}
-            print(f"[launch] graph vs offline runner: {'identical in every signal' if not bad else f'DIFFERENT: {bad}'}",
-                  file=sys.stderr)
             if bad:
-                return EXIT_FAILED
+                found.append(Finding("offline_different", {"different": bad}))
+            else:
+                print("[launch] graph vs offline runner: identical in every signal", file=sys.stderr)
+        missing = self._bag_missing(setup, metrics["published"])
         if missing:  # the bag is the run's product: a lossy one is a failed run
-            return EXIT_FAILED
-        return EXIT_OK if metrics["status"] == DONE and died is None else EXIT_FAILED
+            metrics["bag_missing"] = missing
+            found.append(Finding("bag_lacks_messages", {"missing": missing}))
+        return found
 
     @staticmethod
     def _write(path: Path, doc: dict) -> None:

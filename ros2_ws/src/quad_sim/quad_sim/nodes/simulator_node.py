@@ -339,6 +339,8 @@ class SimulatorNode(GraphNode):
             doc = {"status": run.status, "reason": run.reason, "ticks": run.ticks, "t": run.t,
                    "wall_s": run.wall_s, "rtf": run.rtf, "published": published,
                    "rejected": sum(rejected.values()), "intrusions": self.intrusions,
+                   "absent": hs.absent(self.handshake.reports, (*CONTROL_NODES, *self.node_params.expect_nodes),
+                                       self.node_params.expect_recorder),
                    "nodes": {name: dict(values) for name, values in finals.items()}}
             Path(self.node_params.status_file).write_text(json.dumps(doc, indent=2) + "\n")
         self.phase = "finished"
