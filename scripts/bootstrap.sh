@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Creates .venv/ in the repository root (idempotent) with the pinned dependencies and the five
-# ROS 2 packages installed in editable mode. Every other script runs with .venv/bin/python.
+# Creates .venv/ in the repository root (idempotent) with the pinned dependencies and the
+# ROS 2 packages of ros2_ws/src installed in editable mode. Every other script runs with .venv/bin/python.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 venv="$root/.venv"
@@ -22,7 +22,8 @@ pip_install() {
   return "${PIPESTATUS[0]}"
 }
 pip_install -r "$root/requirements.txt"
-pip_install --no-deps -e "$root/ros2_ws/src/quad_msgs_py" -e "$root/ros2_ws/src/quad_sim" \
-  -e "$root/ros2_ws/src/quad_mrac" -e "$root/ros2_ws/src/quad_bag" -e "$root/ros2_ws/src/quad_run"
+packages=()
+for package in "$root"/ros2_ws/src/*/setup.py; do packages+=(-e "$(dirname "$package")"); done
+pip_install --no-deps "${packages[@]}"
 echo "$want" > "$stamp"
 echo "[bootstrap] ready: $venv" >&2

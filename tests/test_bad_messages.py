@@ -23,9 +23,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import serialize_message
 
-from quad_run.faults import Run, bag_differences, bag_messages
+from quad_faults.run import Run, bag_differences, bag_messages
 from quad_bag.recorder_params import event_order
-from quad_run.intruders import Foreign, intruder_case, run_beside
+from quad_faults.intruders import Foreign, intruder_case, run_beside
 from quad_run.launcher.domain import DomainLease
 from quad_msgs_py import codecs
 from quad_msgs_py.lockstep import handshake as hs
@@ -612,7 +612,7 @@ def test_a_stranger_under_a_nodes_name_is_named_as_foreign_and_the_run_starts_wi
     never matches (it asks for transient_local): it used to hold the start until the discovery
     timeout. Membership is by the signed handshake: the run starts, flies, and names it."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
-    from quad_run.intruders import PROBE, Probe
+    from quad_faults.intruders import PROBE, Probe
     from quad_msgs_py.run_token import RUN_TOKEN_ENV, new_token
     lease = DomainLease()
     context = Context()

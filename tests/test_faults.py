@@ -19,7 +19,8 @@ from quad_bag.reader import BagReader
 from quad_msgs_py.topics import DIAGNOSTICS, DISTURBANCE, GRAPH_TOPICS, ODOM_TRUE, WIND
 from quad_run.launcher.domain import LOCK_DIR, DomainLease
 from quad_run.launcher.shm import PREFIX, SHM_DIR, ShmLedger
-from quad_run.faults import NODES, Run, bag_differences, bag_messages, independent_read, run_fault, wait_gone
+from quad_faults.campaign import NODES, run_fault
+from quad_faults.run import Run, bag_differences, bag_messages, independent_read, wait_gone
 
 KILL_TICKS = (400, 900)  # a recorder chunk is ~300 ticks: a killed recorder keeps at least one
 EXPECTED = {(f"kill:{n}", "processes"): (1, f"node '{n}' died (killed by SIGKILL)") for n in NODES}

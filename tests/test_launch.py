@@ -17,7 +17,7 @@ from conftest import PYTHON, ROOT, in_namespace
 from quad_msgs_py import codecs
 from quad_msgs_py.topics import GRAPH_TOPICS, SIMULATOR
 from quad_bag.reader import BagReader
-from quad_run.faults import _TICKS  # the progress line as the fault campaign parses it
+from quad_run.launcher.supervisor import PROGRESS_LINE
 from quad_run.launcher.domain import DomainLease
 from quad_run.launcher.graph import child_environment, composed_command, prepare
 from quad_run.launcher.supervisor import Progress
@@ -345,7 +345,7 @@ def test_progress_is_one_line_every_10_percent_off_a_terminal_and_parseable():
     stream = _Stream(tty=False)
     _feed(Progress(stream), 8000, 80)  # an 8 s run's 80 progress messages
     lines = stream.getvalue().splitlines()
-    assert [int(_TICKS.search(line)[1]) for line in lines] == [800 * k for k in range(11)]
+    assert [int(PROGRESS_LINE.search(line)[1]) for line in lines] == [800 * k for k in range(11)]
     assert "\r" not in stream.getvalue()
 
 
@@ -486,8 +486,8 @@ def test_a_live_change_from_a_client_is_recorded_at_its_tick_and_flies_again_off
     from rclpy.parameter import Parameter as RclpyParameter
 
     from quad_run.analysis.bag_series import changes_from_bag
-    from quad_run.faults import Run
-    from quad_run.intruders import PROBE, Probe
+    from quad_faults.run import Run
+    from quad_faults.intruders import PROBE, Probe
     from quad_msgs_py.run_token import RUN_TOKEN_ENV, new_token
     domain, token, duration = int(os.environ["ROS_DOMAIN_ID"]), new_token(), 600.0  # the ctx fixture's domain
     out = tmp_path / layout
@@ -538,7 +538,7 @@ def test_a_paused_recorder_holds_the_simulator_back_and_the_bag_loses_nothing(tm
     flies on: the simulator stops within RECORDER_WINDOW ticks of the bag and goes on once the
     recorder does; the run ends done with every message in the bag. (The pause is pacing, not a
     claim: on a loaded machine it is still more ticks than the window.)"""
-    from quad_run.faults import Run
+    from quad_faults.run import Run
     # input_timeout: a guard against a recorder that is gone; a loaded machine's resumed recorder took
     # more than the default 10 s to take its 250-tick backlog (measured beside a second test suite)
     run = Run(tmp_path / "paused", "--duration", "10", "--set", "simulator.progress_period=0.05",

@@ -10,7 +10,7 @@ import yaml
 
 from quad_msgs_py.lockstep.local_bus import LocalBus
 from quad_msgs_py.topics import RECORDER, SIMULATOR
-from quad_run.faults import bag_differences, bag_messages, independent_read
+from quad_faults.run import bag_differences, bag_messages, independent_read
 from quad_run.launcher.domain import DomainLease
 from quad_run.launcher.graph import child_environment, composed_command, node_command
 

@@ -13,7 +13,7 @@ from concurrent.futures import ThreadPoolExecutor
 import pytest
 from rosbags.highlevel import AnyReader
 
-from quad_run.faults import Run
+from quad_faults.run import Run
 from quad_msgs_py.topics import DIAGNOSTICS, PARAMETER_EVENTS
 
 WALL_TIME_BY_DESIGN = (DIAGNOSTICS.name,)

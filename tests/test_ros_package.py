@@ -20,7 +20,7 @@ from quad_run.paths import find_root
 ROOT = Path(__file__).resolve().parents[1]
 PYTHON = str(ROOT / ".venv" / "bin" / "python")
 SRC = ROOT / "ros2_ws" / "src"
-PACKAGES = ("quad_msgs_py", "quad_sim", "quad_mrac", "quad_bag", "quad_run")
+PACKAGES = tuple(sorted(p.parent.name for p in SRC.glob("*/setup.py")))
 
 
 # Keys rosdep resolves on Ubuntu 24.04 from ros/rosdistro (rosdep/python.yaml: python3-numpy,
@@ -99,7 +99,7 @@ def test_every_node_and_every_command_has_a_console_entry_point():
     commands = {p.stem for p in (ROOT / "scripts").glob("*.py") if not p.stem.startswith("bench_")}
     for command in commands:
         wrapper = (ROOT / "scripts" / f"{command}.py").read_text()
-        called = re.search(r"from (quad_run\.[\w.]+) import (\w+)", wrapper)
+        called = re.search(r"from (quad_\w+\.[\w.]+) import (\w+)", wrapper)
         assert called and f"{called[1]}:{called[2]}" in points, f"scripts/{command}.py has no console entry point"
 
 

@@ -41,7 +41,6 @@ setup(
             'quad-simulate = quad_run.cli.simulate:main',
             'quad-analyze = quad_run.cli.analyze:main',
             'quad-compare = quad_run.cli.compare:main',
-            'quad-faults = quad_run.faults:main',
             'quad-param-docs = quad_run.cli.param_docs:main',
             'quad-reproduce = quad_run.reproduction.__main__:main',
             'quad-robustness = quad_run.robustness.__main__:main',

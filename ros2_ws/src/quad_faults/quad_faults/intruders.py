@@ -32,7 +32,7 @@ from quad_msgs_py.run_token import RUN_NONCE_FILE, RUN_TOKEN_ENV, RunToken, new_
 from quad_msgs_py.validation import CHECKS
 from quad_msgs_py.topics import (ACCEL_CMD, CLOCK, CONTROL_NODES, DIAGNOSTICS, GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS,
                                  HANDSHAKE_QOS, ODOM, SIMULATOR, message_class)
-from quad_run.faults import Run
+from quad_faults.run import Run
 
 MS = 1_000_000  # one tick of the 1 kHz lockstep [ns]
 PROBE = "probe"

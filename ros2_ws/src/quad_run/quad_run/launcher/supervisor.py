@@ -88,11 +88,15 @@ class Child:
         self.log.close()
 
 
+# the line Progress prints, off a terminal: ticks done (group 1), ticks in all (2), real-time factor (3)
+PROGRESS_LINE = re.compile(r"\[launch\] sim t = .* ticks (\d+)/(\d+)\s+real-time factor\s+(\S+)x")
+
+
 class Progress:
     """The run's progress line from the simulator's progress output (stderr): on a terminal one
     line rewritten in place; otherwise a line each time the run passes another ``step`` of its
     ticks (0.1: every 10 %; 0: every progress message), ``[launch] sim t = ... ticks K/N
-    real-time factor F x`` (quad_run.faults parses it)."""
+    real-time factor F x`` (:data:`PROGRESS_LINE`)."""
 
     def __init__(self, stream: TextIO = sys.stderr, step: float = 0.1) -> None:
         self.stream = stream
