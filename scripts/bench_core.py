@@ -9,11 +9,15 @@
    layered on --config), and the ratio (the issue's budget: at most 1.25).
 3. Microseconds per call of each core step as the nodes call it from Python (one call per message).
 
-    .venv/bin/python scripts/bench_core.py [--config FILE] [--repeat N]
+    .venv/bin/python scripts/bench_core.py [--config FILE] [--repeat N] [--json FILE]
+
+``--json``: the numbers also as JSON (``us_per_tick`` per experiment and scenario, ``per_call_us``
+per step), as scripts/bench_against.py compares them between two trees.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from pathlib import Path
 
@@ -52,7 +56,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--config", default=str(ROOT / "config" / "paper_T10.yaml"))
     ap.add_argument("--repeat", type=int, default=3, help="runs per mode; the best is shown")
+    ap.add_argument("--json", help="write the numbers here as JSON")
     args = ap.parse_args()
+    numbers: dict[str, dict[str, float]] = {"us_per_tick": {}, "per_call_us": {}}
 
     print(f"offline lockstep, {args.config}, best of {args.repeat}")
     print(f"{'experiment':16s} {'status':9s} {'ticks':>6s} {'wall [s]':>9s} {'us/tick':>8s} {'x real time':>12s}")
@@ -64,6 +70,7 @@ def main() -> None:
             best = result if best is None or result.wall_s < best.wall_s else best
         ticks = len(best.series.t)
         sim_s = ticks / cfg.rates.attitude_rate
+        numbers["us_per_tick"][name] = best.wall_s / ticks * 1e6
         print(f"{name:16s} {best.status:9s} {ticks:6d} {best.wall_s:9.3f} "
               f"{best.wall_s / ticks * 1e6:8.2f} {sim_s / best.wall_s:12.1f}")
 
@@ -72,6 +79,7 @@ def main() -> None:
     cost = best_us_per_tick({"calm": load_run_config(args.config), "noisy": load_run_config(disturbed)},
                             2 * args.repeat)
     (calm_us, calm_status), (noisy_us, noisy_status) = cost["calm"], cost["noisy"]
+    numbers["us_per_tick"].update(calm=calm_us, disturbed=noisy_us)
     print(f"\nscenario cost, case1 / mrac_nn, best of {2 * args.repeat} taking turns:")
     print(f"  {'calm (' + Path(args.config).name + ')':44s} {calm_us:7.2f} us/tick  {calm_status}")
     print(f"  {'+ dryden_moderate + noisy_sensors':44s} {noisy_us:7.2f} us/tick  {noisy_status}")
@@ -100,7 +108,10 @@ def main() -> None:
         "simulator.step": plant,
     }
     for name, fn in steps.items():
-        print(f"  {name:28s} {per_call_us(fn):7.2f} us")
+        numbers["per_call_us"][name] = us = per_call_us(fn)
+        print(f"  {name:28s} {us:7.2f} us")
+    if args.json:
+        Path(args.json).write_text(json.dumps(numbers, indent=2) + "\n")
 
 
 if __name__ == "__main__":
