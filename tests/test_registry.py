@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from conftest import CONFIG, ROOT
-from quad_msgs_py.jit import Fields
+from quad_msgs_py.jit import Fields, Packed, kernel
 from quad_mrac.attitude_controller_template import ATTITUDE_CONTROLLERS
 from quad_mrac.position_controller_template import POSITION_CONTROLLERS
 from quad_mrac.registry import Registry
@@ -57,6 +57,31 @@ def test_workspace_fields_are_laid_out_in_the_order_they_were_named():
         f.workspace({"a": ((3,), None)})
     with pytest.raises(ValueError, match="declared twice"):
         f.field("a")
+
+
+def test_packed_parts_are_laid_out_in_order_and_a_kernel_reads_them_by_name():
+    layout = Packed()
+    scale, wind, ring = layout.index("scale"), layout.part("wind", 3), None
+    ring = layout.tail("ring")
+    assert (scale, wind, ring, layout.size) == (0, slice(1, 4), 4, 4)
+
+    @kernel
+    def scaled_wind(buf, out):
+        out[:] = buf[scale] * buf[wind]
+        return buf[ring:].sum()
+
+    out = np.zeros(3)
+    assert scaled_wind(np.array([2.0, 1.0, 2.0, 3.0, 10.0, 20.0]), out) == 30.0 and out.tolist() == [2.0, 4.0, 6.0]
+    with pytest.raises(ValueError, match="after the part of per-run size"):
+        layout.part("late", 1)
+    with pytest.raises(ValueError, match="declared twice"):
+        _twice()
+
+
+def _twice() -> None:
+    layout = Packed()
+    layout.index("a")
+    layout.index("a")
 
 
 def test_an_unknown_mode_is_refused_with_the_installed_modes():

@@ -161,7 +161,7 @@ def test_motor_lag_step_response_is_first_order_exact_at_every_tick():
         sim.step(np.full(4, command))
         end = command * (1.0 - math.exp(-(n + 1) * DT / tau))  # w(t) = w_c (1 - e^(-t/tau))
         mean = command * (1.0 - tau / DT * math.exp(-n * DT / tau) * (1.0 - a))  # its mean over tick n
-        np.testing.assert_allclose(sim.work[_W_LAG:_W_LAG + 4], end, rtol=1e-12)
+        np.testing.assert_allclose(sim.work[_W_LAG], end, rtol=1e-12)
         assert sim.wrench[0] == pytest.approx(4 * B * mean ** 2, rel=1e-12)
     assert sim.wrench[0] > 0.98 * 4 * B * command ** 2  # 5 tau later: speed 99.3 %, thrust 98.7 %
 

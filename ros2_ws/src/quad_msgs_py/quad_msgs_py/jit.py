@@ -112,6 +112,38 @@ class Workspace:
         return self.views[name]
 
 
+class Packed:
+    """The named parts of one flat float64 array of fixed layout, declared once, in order.
+
+    ``part(name, n)`` returns the slice of an n-value part, ``index(name)`` the index of a one-value
+    part. Numba compiles a module-level slice or index in as a constant, so kernels and Python index
+    the array by the same names (``out[OUT_WIND]``, ``model[DT]``) and no offset is written twice.
+    ``size`` is the array's length; a part of a size known only per run goes last, from ``size``
+    on (``tail``).
+    """
+
+    def __init__(self) -> None:
+        self.parts: dict[str, slice] = {}
+        self.size = 0
+
+    def part(self, name: str, n: int) -> slice:
+        if name in self.parts:
+            raise ValueError(f"packed part {name!r} declared twice")
+        if any(p.stop is None for p in self.parts.values()):
+            raise ValueError(f"packed part {name!r} declared after the part of per-run size")
+        self.parts[name] = part = slice(self.size, self.size + n)
+        self.size += n
+        return part
+
+    def index(self, name: str) -> int:
+        return self.part(name, 1).start
+
+    def tail(self, name: str) -> int:
+        """Where the part of per-run size starts: after every fixed part (declare it last)."""
+        self.parts[name] = slice(self.size, None)
+        return self.size
+
+
 class Fields:
     """The named fields of a kind of workspace, in order. ``field(name)`` returns the field's index,
     which kernels use as a module constant (numba compiles it in); :meth:`workspace` lays the fields

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from quad_msgs_py.jit import kernel
+from quad_msgs_py.jit import Packed, kernel
 from quad_msgs_py.kinematics import euler_rate_entries, inertial_velocity, rotation_entries
 from quad_msgs_py.vehicle_params import VehicleParams
 
@@ -39,6 +39,12 @@ EULER = 0
 RK4 = 1
 INTEGRATORS = {"euler": EULER, "rk4": RK4}
 SCRATCH_ROWS = 5  # rows of the (SCRATCH_ROWS, 12) work array the steps need
+
+# The environment of a tick (the ``env`` argument of the steps).
+ENV = Packed()
+ENV_WIND = ENV.part("wind", 3)  # the wind, world [m/s]
+ENV_COG = ENV.part("cog", 3)  # the CoG offset from the rotor centre, body [m]
+ENV_SIZE = ENV.size
 
 
 def plant_constants(vehicle: VehicleParams) -> np.ndarray:
@@ -69,9 +75,10 @@ def drag_deceleration(u: float, v: float, w: float, constants: np.ndarray, mass:
 
 @kernel
 def air_velocity(state: np.ndarray, env: np.ndarray) -> tuple:
-    """The body velocity relative to the air, V^b - R^T W, W = env[0:3] the wind (world) [m/s]."""
+    """The body velocity relative to the air, V^b - R^T W, W = env[ENV_WIND] the wind (world) [m/s]."""
     u, v, w = state[6], state[7], state[8]
-    wx, wy, wz = env[0], env[1], env[2]
+    wind = env[ENV_WIND]
+    wx, wy, wz = wind[0], wind[1], wind[2]
     if wx == 0.0 and wy == 0.0 and wz == 0.0:
         return u, v, w
     e = rotation_entries(state[3], state[4], state[5])
@@ -121,7 +128,8 @@ def derivative(state: np.ndarray, thrust: float, torque: np.ndarray, gyro_speed:
     out[8] = q * u - p * v - g * cp * cr + thrust / mass - dw
 
     tx, ty, tz = torque[0], torque[1], torque[2]
-    cx, cy, cz = env[3], env[4], env[5]
+    cog = env[ENV_COG]
+    cx, cy, cz = cog[0], cog[1], cog[2]
     if cx != 0.0 or cy != 0.0 or cz != 0.0:  # F x c, F = (-m du, -m dv, T - m dw) at the rotor centre
         fx, fy, fz = -mass * du, -mass * dv, thrust - mass * dw
         tx += fy * cz - fz * cy

@@ -16,12 +16,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from quad_msgs_py.frames import through_quaternion
-from quad_msgs_py.jit import kernel
+from quad_msgs_py.jit import Packed, kernel
 from quad_msgs_py.parameters import ParameterError, spec
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.run_status import CRASHED, DIVERGED, DONE, RUNNING
 from quad_msgs_py import state as S
-from quad_sim.dynamics import (GRAVITY, INTEGRATORS, N_CONSTANTS, SCRATCH_ROWS, air_velocity, drag_deceleration,
+from quad_msgs_py.state import N_ROTORS
+from quad_sim.dynamics import (ENV_COG, ENV_SIZE, ENV_WIND, GRAVITY, INTEGRATORS, N_CONSTANTS, SCRATCH_ROWS, air_velocity, drag_deceleration,
                                integrate, plant_constants)
 from quad_sim.effects import (GroundParams, RotorEffectsParams, SensorParams, corrupt, ground_contact,
                               motor_lag)
@@ -85,69 +86,70 @@ class SimulatorParams:
         self.ground.validate(node, self.initial_position[2])
 
 
-# Layout of the constant per-run array the tick kernel reads (one argument instead of thirty).
-_CONSTANTS = 0
-_MIXER = N_CONSTANTS  # 16 entries, row-major
-_SPIN = _MIXER + 16  # 4
-_THRUST_COEFFICIENT = _SPIN + 4
-_SPEED_MIN = _THRUST_COEFFICIENT + 1
-_SPEED_MAX = _SPEED_MIN + 1
-_DT = _SPEED_MAX + 1
-_COS_MAX_TILT = _DT + 1
-_MIN_ALTITUDE = _COS_MAX_TILT + 1
-_TICK_DT = _MIN_ALTITUDE + 1
-_SEED = _TICK_DT + 1
-_DISTURBED = _SEED + 1  # 1: report the disturbance wrench (any wind, CoG offset, rotor effect)
-_WIND_ON = _DISTURBED + 1
-_WIND_MEAN = _WIND_ON + 1  # 3
-_TURBULENT = _WIND_MEAN + 3
-_TURB_AXES = _TURBULENT + 1  # 9, row-major: world = axes (u, v, w)
-_TURB_AD = _TURB_AXES + 9  # 25
-_TURB_LQ = _TURB_AD + 25  # 25
-_TURB_C = _TURB_LQ + 25  # 15
-_GUST_START = _TURB_C + 15
-_GUST_DURATION = _GUST_START + 1
-_GUST_AMPLITUDE = _GUST_DURATION + 1  # 3
-_LAG_ON = _GUST_AMPLITUDE + 3
-_LAG_ALPHA = _LAG_ON + 1
-_LAG_MEAN = _LAG_ALPHA + 1
-_SENSORS_ON = _LAG_MEAN + 1
-_SENSOR_NOISY = _SENSORS_ON + 1
-_SENSOR_SIGMA = _SENSOR_NOISY + 1  # 12
-_SENSOR_BIAS = _SENSOR_SIGMA + S.SIZE  # 12
-_DELAY = _SENSOR_BIAS + S.SIZE
-_GROUND_ON = _DELAY + 1
-_FRICTION = _GROUND_ON + 1
-_CRASH_SPEED = _FRICTION + 1
-_IDEAL = _CRASH_SPEED + 1  # 4 ones: the efficiencies of intact rotors
-_MODEL_SIZE = _IDEAL + 4
+# The constant per-run array the tick kernel reads (one argument instead of thirty).
+MODEL = Packed()
+_CONSTANTS = MODEL.part("constants", N_CONSTANTS)  # quad_sim.dynamics.plant_constants
+_MIXER = MODEL.part("mixer", 16)  # the X mixer matrix, row-major
+_SPIN = MODEL.part("spin", N_ROTORS)
+_THRUST_COEFFICIENT = MODEL.index("thrust_coefficient")
+_SPEED_MIN = MODEL.index("speed_min")
+_SPEED_MAX = MODEL.index("speed_max")
+_DT = MODEL.index("dt")  # one integration substep [s]
+_COS_MAX_TILT = MODEL.index("cos_max_tilt")
+_MIN_ALTITUDE = MODEL.index("min_altitude")
+_TICK_DT = MODEL.index("tick_dt")
+_SEED = MODEL.index("seed")
+_DISTURBED = MODEL.index("disturbed")  # 1: report the disturbance wrench (any wind, CoG offset, rotor effect)
+_WIND_ON = MODEL.index("wind_on")
+_WIND_MEAN = MODEL.part("wind_mean", 3)
+_TURBULENT = MODEL.index("turbulent")
+_TURB_AXES = MODEL.part("turbulence_axes", 9)  # row-major: world = axes (u, v, w)
+_TURB_AD = MODEL.part("turbulence_ad", N_TURBULENCE * N_TURBULENCE)
+_TURB_LQ = MODEL.part("turbulence_lq", N_TURBULENCE * N_TURBULENCE)
+_TURB_C = MODEL.part("turbulence_c", 3 * N_TURBULENCE)
+_GUST_START = MODEL.index("gust_start")
+_GUST_DURATION = MODEL.index("gust_duration")
+_GUST_AMPLITUDE = MODEL.part("gust_amplitude", 3)
+_LAG_ON = MODEL.index("lag_on")
+_LAG_ALPHA = MODEL.index("lag_alpha")
+_LAG_MEAN = MODEL.index("lag_mean")
+_SENSORS_ON = MODEL.index("sensors_on")
+_SENSOR_NOISY = MODEL.index("sensor_noisy")
+_SENSOR_SIGMA = MODEL.part("sensor_sigma", S.SIZE)
+_SENSOR_BIAS = MODEL.part("sensor_bias", S.SIZE)
+_DELAY = MODEL.index("delay_ticks")
+_GROUND_ON = MODEL.index("ground_on")
+_FRICTION = MODEL.index("friction")
+_CRASH_SPEED = MODEL.index("crash_speed")
+_IDEAL = MODEL.part("ideal_efficiency", N_ROTORS)  # ones: the efficiencies of intact rotors
 
-# Columns of the per-tick schedule (one row per tick k, sampled at t_k).
-_S_MASS = 0
-_S_INERTIA = 1  # 3
-_S_COG = 4  # 3
-_S_EFFICIENCY = 7  # 4
-SCHEDULE_COLUMNS = 11
+# One row per tick k of the schedule, sampled at t_k: what the true plant is at that tick.
+SCHEDULE = Packed()
+SCHEDULE_MASS = SCHEDULE.index("mass")  # [kg]
+SCHEDULE_INERTIA = SCHEDULE.part("inertia", 3)  # [kg m^2]
+SCHEDULE_COG = SCHEDULE.part("cog", 3)  # CoG offset, body [m]
+SCHEDULE_EFFICIENCY = SCHEDULE.part("efficiency", N_ROTORS)
 
-# The mutable per-run array (state of the effects).
-_W_ENV = 0  # 6: wind (world), CoG offset (body) of the tick: quad_sim.dynamics.derivative's env
-_W_TURBULENCE = _W_ENV + 6  # 5 Dryden filter states
-_W_SCRATCH = _W_TURBULENCE + N_TURBULENCE  # 5
-_W_LAG = _W_SCRATCH + N_TURBULENCE  # 4 rotor speeds at the end of the last tick
-_W_SPEEDS = _W_LAG + 4  # 4 rotor speeds applied over the tick
-_W_WRENCH = _W_SPEEDS + 4  # 4 wrench of the commanded speeds (ideal rotors)
-_W_NOISE = _W_WRENCH + 4  # 16 standard normals
-_W_RING = _W_NOISE + 16  # (delay_ticks + 1) x 12 corrupted states
+# The mutable per-run array: the state of the effects.
+WORK = Packed()
+_W_ENV = WORK.part("env", ENV_SIZE)  # wind, CoG offset of the tick: quad_sim.dynamics.derivative's env
+_W_TURBULENCE = WORK.part("turbulence", N_TURBULENCE)  # Dryden filter states
+_W_SCRATCH = WORK.part("turbulence_scratch", N_TURBULENCE)
+_W_LAG = WORK.part("lagged_speeds", N_ROTORS)  # rotor speeds at the end of the last tick
+_W_SPEEDS = WORK.part("speeds", N_ROTORS)  # rotor speeds applied over the tick
+_W_WRENCH = WORK.part("ideal_wrench", 4)  # wrench of the commanded speeds (ideal rotors)
+_W_NOISE = WORK.part("noise", 16)  # standard normals
+_W_RING = WORK.tail("sensor_ring")  # (delay_ticks + 1) x 12 corrupted states
 
 # The tick kernel's outputs.
-OUT_WRENCH = slice(0, 4)  # T, tau_roll, tau_pitch, tau_yaw the rotors applied [N, N m]
-OUT_ACCEL = slice(4, 7)  # mean inertial acceleration over the tick [m/s^2]
-OUT_MEASURED = slice(7, 19)  # the odometry the controllers decode, of the next tick
-OUT_TRUE = slice(19, 31)  # the true state of the next tick as /quad/sim/odom_true carries it
-OUT_WIND = slice(31, 34)  # the wind of the tick, world [m/s]
-OUT_DISTURBANCE = slice(34, 40)  # force, torque the scenario adds, body [N, N m] (Simulator)
-OUT_SENSED = slice(40, 52)  # the odometry of the next tick before the quaternion (what /quad/odom encodes)
-OUT_SIZE = 52
+OUT = Packed()
+OUT_WRENCH = OUT.part("wrench", 4)  # T, tau_roll, tau_pitch, tau_yaw the rotors applied [N, N m]
+OUT_ACCEL = OUT.part("accel", 3)  # mean inertial acceleration over the tick [m/s^2]
+OUT_MEASURED = OUT.part("measured", S.SIZE)  # the odometry the controllers decode, of the next tick
+OUT_TRUE = OUT.part("true", S.SIZE)  # the true state of the next tick as /quad/sim/odom_true carries it
+OUT_WIND = OUT.part("wind", 3)  # the wind of the tick, world [m/s]
+OUT_DISTURBANCE = OUT.part("disturbance", 6)  # force, torque the scenario adds, body [N, N m] (Simulator)
+OUT_SENSED = OUT.part("sensed", S.SIZE)  # the odometry of the next tick before the quaternion (what /quad/odom encodes)
 
 
 @kernel
@@ -155,29 +157,28 @@ def _measured(state: np.ndarray, scratch: np.ndarray, out: np.ndarray) -> None:
     """The state as /quad/odom carries it: attitude through the quaternion."""
     for i in range(state.shape[0]):
         out[i] = state[i]
-    through_quaternion(out[3:6], scratch)
+    through_quaternion(out[S.EULER], scratch)
 
 
 @kernel
 def _sense(k: int, state: np.ndarray, model: np.ndarray, work: np.ndarray, scratch: np.ndarray,
            out: np.ndarray) -> None:
     """The odometry of tick k's state (out: OUT_SENSED, OUT_MEASURED, OUT_TRUE)."""
-    sensed = out[40:52]
-    _measured(state, scratch, out[19:31])
+    sensed, measured, true = out[OUT_SENSED], out[OUT_MEASURED], out[OUT_TRUE]
+    _measured(state, scratch, true)
     if model[_SENSORS_ON] == 0.0:
         for i in range(S.SIZE):
             sensed[i] = state[i]
         for i in range(S.SIZE):
-            out[7 + i] = out[19 + i]
+            measured[i] = true[i]
         return
-    noise = work[_W_NOISE:_W_NOISE + S.SIZE]
+    noise = work[_W_NOISE][:S.SIZE]
     if model[_SENSOR_NOISY] != 0.0:
         normals(model[_SEED], SENSORS, k, noise)
     slots = int(model[_DELAY]) + 1
     ring = work[_W_RING:_W_RING + slots * S.SIZE]
     slot = k % slots
-    corrupt(state, model[_SENSOR_SIGMA:_SENSOR_SIGMA + S.SIZE], model[_SENSOR_BIAS:_SENSOR_BIAS + S.SIZE],
-            noise, ring[slot * S.SIZE:(slot + 1) * S.SIZE])
+    corrupt(state, model[_SENSOR_SIGMA], model[_SENSOR_BIAS], noise, ring[slot * S.SIZE:(slot + 1) * S.SIZE])
     if k == 0:  # before delay_ticks ticks: the first measurement
         for j in range(1, slots):
             for i in range(S.SIZE):
@@ -185,7 +186,7 @@ def _sense(k: int, state: np.ndarray, model: np.ndarray, work: np.ndarray, scrat
     old = (k + 1) % slots  # = (k - delay) mod slots
     for i in range(S.SIZE):
         sensed[i] = ring[old * S.SIZE + i]
-    _measured(sensed, scratch, out[7:19])
+    _measured(sensed, scratch, measured)
 
 
 @kernel
@@ -194,22 +195,22 @@ def _wind(k: int, model: np.ndarray, work: np.ndarray, wind: np.ndarray) -> None
     t = k * model[_TICK_DT]
     shape = gust(t, model[_GUST_START], model[_GUST_DURATION])
     for i in range(3):
-        wind[i] = model[_WIND_MEAN + i] + shape * model[_GUST_AMPLITUDE + i]
+        wind[i] = model[_WIND_MEAN][i] + shape * model[_GUST_AMPLITUDE][i]
     if model[_TURBULENT] == 0.0:
         return
-    x = work[_W_TURBULENCE:_W_TURBULENCE + N_TURBULENCE]
-    c = model[_TURB_C:_TURB_C + 15].reshape((3, N_TURBULENCE))
-    axes = model[_TURB_AXES:_TURB_AXES + 9].reshape((3, 3))
+    x = work[_W_TURBULENCE]
+    c = model[_TURB_C].reshape((3, N_TURBULENCE))
+    axes = model[_TURB_AXES].reshape((3, 3))
     for a in range(3):
         component = 0.0
         for j in range(N_TURBULENCE):
             component += c[a, j] * x[j]
         for i in range(3):
             wind[i] += axes[i, a] * component
-    noise = work[_W_NOISE:_W_NOISE + N_TURBULENCE]
+    noise = work[_W_NOISE][:N_TURBULENCE]
     normals(model[_SEED], TURBULENCE, k, noise)
-    advance_turbulence(x, model[_TURB_AD:_TURB_AD + 25].reshape((5, 5)),
-                       model[_TURB_LQ:_TURB_LQ + 25].reshape((5, 5)), noise, work[_W_SCRATCH:_W_SCRATCH + 5])
+    advance_turbulence(x, model[_TURB_AD].reshape((N_TURBULENCE, N_TURBULENCE)),
+                       model[_TURB_LQ].reshape((N_TURBULENCE, N_TURBULENCE)), noise, work[_W_SCRATCH])
 
 
 @kernel
@@ -226,7 +227,8 @@ def _disturbance(state: np.ndarray, mass: float, constants: np.ndarray, env: np.
     out[0] = mass * (d0[0] - d1[0])
     out[1] = mass * (d0[1] - d1[1])
     out[2] = mass * (d0[2] - d1[2]) + applied[0] - ideal[0]
-    cx, cy, cz = env[3], env[4], env[5]
+    cog = env[ENV_COG]
+    cx, cy, cz = cog[0], cog[1], cog[2]
     out[3] = applied[1] - ideal[1] + fy * cz - fz * cy
     out[4] = applied[2] - ideal[2] + fz * cx - fx * cz
     out[5] = applied[3] - ideal[3] + fx * cy - fy * cx
@@ -239,41 +241,40 @@ def plant_tick(k: int, rotor_speeds: np.ndarray, state: np.ndarray, model: np.nd
     acceleration: OUT_ACCEL); ground contact; the odometry of the new state (OUT_MEASURED, OUT_TRUE,
     OUT_SENSED); check divergence. body: tick k's row of the schedule (mass, inertia, CoG,
     efficiencies); work: the effects' state (Simulator)."""
-    wrench = out[0:4]
-    env = work[_W_ENV:_W_ENV + 6]
+    wrench = out[OUT_WRENCH]
+    env = work[_W_ENV]
     if model[_WIND_ON] != 0.0:
-        _wind(k, model, work, env[0:3])
-        for i in range(3):
-            out[31 + i] = env[i]
-    for i in range(3):
-        env[3 + i] = body[_S_COG + i]
-    mixer = model[_MIXER:_MIXER + 16].reshape((4, 4))
-    efficiency = body[_S_EFFICIENCY:_S_EFFICIENCY + 4]
+        wind = env[ENV_WIND]
+        _wind(k, model, work, wind)
+        out[OUT_WIND] = wind
+    env[ENV_COG] = body[SCHEDULE_COG]
+    mixer = model[_MIXER].reshape((N_ROTORS, N_ROTORS))
+    efficiency = body[SCHEDULE_EFFICIENCY]
     speeds = rotor_speeds
     if model[_LAG_ON] != 0.0:
-        speeds = work[_W_SPEEDS:_W_SPEEDS + 4]
-        for i in range(4):  # the motor follows the command it can reach
+        speeds = work[_W_SPEEDS]
+        for i in range(N_ROTORS):  # the motor follows the command it can reach
             speeds[i] = min(max(rotor_speeds[i], model[_SPEED_MIN]), model[_SPEED_MAX])
-        motor_lag(speeds, work[_W_LAG:_W_LAG + 4], model[_LAG_ALPHA], model[_LAG_MEAN], speeds)
+        motor_lag(speeds, work[_W_LAG], model[_LAG_ALPHA], model[_LAG_MEAN], speeds)
     gyro_speed = wrench_from_rotor_speeds(speeds, model[_SPEED_MIN], model[_SPEED_MAX], mixer,
-                                          model[_THRUST_COEFFICIENT], model[_SPIN:_SPIN + 4], efficiency, wrench)
-    constants = model[_CONSTANTS:_CONSTANTS + N_CONSTANTS]
-    mass = body[_S_MASS]
+                                          model[_THRUST_COEFFICIENT], model[_SPIN], efficiency, wrench)
+    constants = model[_CONSTANTS]
+    mass = body[SCHEDULE_MASS]
     if model[_DISTURBED] != 0.0:
-        ideal = work[_W_WRENCH:_W_WRENCH + 4]
+        ideal = work[_W_WRENCH]
         wrench_from_rotor_speeds(rotor_speeds, model[_SPEED_MIN], model[_SPEED_MAX], mixer,
-                                 model[_THRUST_COEFFICIENT], model[_SPIN:_SPIN + 4], model[_IDEAL:_IDEAL + 4], ideal)
-        _disturbance(state, mass, constants, env, wrench, ideal, out[34:40])
-    integrate(method, state, wrench[0], wrench[1:4], gyro_speed, mass, body[_S_INERTIA:_S_INERTIA + 3],
-              constants, env, model[_DT], n_steps, scratch, out[4:7])
+                                 model[_THRUST_COEFFICIENT], model[_SPIN], model[_IDEAL], ideal)
+        _disturbance(state, mass, constants, env, wrench, ideal, out[OUT_DISTURBANCE])
+    integrate(method, state, wrench[0], wrench[1:], gyro_speed, mass, body[SCHEDULE_INERTIA],
+              constants, env, model[_DT], n_steps, scratch, out[OUT_ACCEL])
     impact = 0.0
     if model[_GROUND_ON] != 0.0:
         impact = ground_contact(state, wrench[0], mass, constants[GRAVITY], model[_FRICTION], model[_TICK_DT])
-    _sense(k + 1, state, model, work, scratch[0, 0:4], out)
+    _sense(k + 1, state, model, work, scratch[0, :4], out)
     for i in range(state.shape[0]):
         if not math.isfinite(state[i]):
             return _NOT_FINITE
-    for i in range(4):
+    for i in range(N_ROTORS):
         if not math.isfinite(rotor_speeds[i]):
             return _NOT_FINITE
     if impact > model[_CRASH_SPEED]:
@@ -312,10 +313,10 @@ class Simulator:
         self.method = INTEGRATORS[params.integrator]
         speed_min, speed_max = ((rotor.speed_min, rotor.speed_max) if params.rotor_limits
                                 else (0.0, math.inf))
-        self.model = m = np.zeros(_MODEL_SIZE)
-        m[_CONSTANTS:_CONSTANTS + N_CONSTANTS] = plant_constants(vehicle)
-        m[_MIXER:_MIXER + 16] = mixer_matrix(rotor).ravel()
-        m[_SPIN:_SPIN + 4] = rotor.spin
+        self.model = m = np.zeros(MODEL.size)
+        m[_CONSTANTS] = plant_constants(vehicle)
+        m[_MIXER] = mixer_matrix(rotor).ravel()
+        m[_SPIN] = rotor.spin
         m[_THRUST_COEFFICIENT] = rotor.thrust_coefficient
         m[_SPEED_MIN] = speed_min
         m[_SPEED_MAX] = speed_max
@@ -324,45 +325,45 @@ class Simulator:
         m[_MIN_ALTITUDE] = params.min_altitude
         m[_TICK_DT] = self.tick_dt
         m[_SEED] = params.seed
-        m[_IDEAL:_IDEAL + 4] = 1.0
+        m[_IDEAL] = 1.0
         wind, rotors, sensors, ground = params.wind, params.rotors, params.sensors, params.ground
         m[_WIND_ON] = wind.active
-        m[_WIND_MEAN:_WIND_MEAN + 3] = wind.mean
+        m[_WIND_MEAN] = wind.mean
         m[_GUST_START], m[_GUST_DURATION] = wind.gust_start, wind.gust_duration
-        m[_GUST_AMPLITUDE:_GUST_AMPLITUDE + 3] = wind.gust_amplitude
-        self.work = np.zeros(_W_RING + (sensors.delay_ticks + 1) * S.SIZE)
+        m[_GUST_AMPLITUDE] = wind.gust_amplitude
+        self.work = np.zeros(WORK.size + (sensors.delay_ticks + 1) * S.SIZE)
         if wind.turbulent:
             ad, lq, c, lp = dryden_discrete(wind.turbulence_sigma, wind.turbulence_length,
                                             wind.turbulence_airspeed, self.tick_dt)
             m[_TURBULENT] = 1.0
-            m[_TURB_AXES:_TURB_AXES + 9] = turbulence_axes(wind.mean).ravel()
-            m[_TURB_AD:_TURB_AD + 25], m[_TURB_LQ:_TURB_LQ + 25] = ad.ravel(), lq.ravel()
-            m[_TURB_C:_TURB_C + 15] = c.ravel()
+            m[_TURB_AXES] = turbulence_axes(wind.mean).ravel()
+            m[_TURB_AD], m[_TURB_LQ] = ad.ravel(), lq.ravel()
+            m[_TURB_C] = c.ravel()
             start = np.zeros(N_TURBULENCE)  # x_0 ~ N(0, P): stationary from t = 0
             normals(float(params.seed), TURBULENCE_START, 0, start)
-            self.work[_W_TURBULENCE:_W_TURBULENCE + N_TURBULENCE] = lp @ start
+            self.work[_W_TURBULENCE] = lp @ start
         if rotors.time_constant > 0.0:
             alpha = math.exp(-self.tick_dt / rotors.time_constant)
             m[_LAG_ON], m[_LAG_ALPHA] = 1.0, alpha
             m[_LAG_MEAN] = rotors.time_constant / self.tick_dt * (1.0 - alpha)
         m[_SENSORS_ON], m[_SENSOR_NOISY] = sensors.active, sensors.noisy
-        m[_SENSOR_SIGMA:_SENSOR_SIGMA + S.SIZE] = sensors.sigma
-        m[_SENSOR_BIAS:_SENSOR_BIAS + S.SIZE] = sensors.bias
+        m[_SENSOR_SIGMA] = sensors.sigma
+        m[_SENSOR_BIAS] = sensors.bias
         m[_DELAY] = sensors.delay_ticks
         m[_GROUND_ON], m[_FRICTION], m[_CRASH_SPEED] = ground.enabled, ground.friction, ground.crash_speed
         # The schedule sampled at every t_k once: the tick kernel (and the offline lockstep) read it.
         values = np.array([MassSchedule(params.scenario).values(k * self.tick_dt)
                            for k in range(self.n_ticks + 1)]).reshape(-1, 5)
-        self.schedule = np.zeros((self.n_ticks + 1, SCHEDULE_COLUMNS))
-        self.schedule[:, _S_MASS] = vehicle.mass * values[:, 0]
-        self.schedule[:, _S_INERTIA:_S_INERTIA + 3] = np.outer(values[:, 1], np.array(vehicle.inertia, dtype=float))
-        self.schedule[:, _S_COG:_S_COG + 3] = values[:, 2:5]
+        self.schedule = np.zeros((self.n_ticks + 1, SCHEDULE.size))
+        self.schedule[:, SCHEDULE_MASS] = vehicle.mass * values[:, 0]
+        self.schedule[:, SCHEDULE_INERTIA] = np.outer(values[:, 1], np.array(vehicle.inertia, dtype=float))
+        self.schedule[:, SCHEDULE_COG] = values[:, 2:5]
         after = np.arange(self.n_ticks + 1) * self.tick_dt >= rotors.change_time
-        self.schedule[:, _S_EFFICIENCY:_S_EFFICIENCY + 4] = np.where(after[:, None], rotors.efficiency_after,
+        self.schedule[:, SCHEDULE_EFFICIENCY] = np.where(after[:, None], rotors.efficiency_after,
                                                                      rotors.efficiency)
         self.disturbed = bool(wind.active or rotors.active or sensors.active or np.any(values[:, 2:5]))
         m[_DISTURBED] = self.disturbed
-        self.mass_by_tick = self.schedule[:, _S_MASS]
+        self.mass_by_tick = self.schedule[:, SCHEDULE_MASS]
         # changed_at[k]: tick k's mass or inertia differs from tick k - 1's (never at tick 0)
         self._changed_at = np.zeros(self.n_ticks + 1, dtype=bool)
         self._changed_at[1:] = np.any(values[1:, :2] != values[:-1, :2], axis=1)
@@ -373,9 +374,9 @@ class Simulator:
         self.state = np.zeros(S.SIZE)
         self.state[S.POSITION] = params.initial_position
         self.state[S.YAW] = params.initial_yaw
-        self.mass = float(self.schedule[0, _S_MASS])
-        self.inertia = self.schedule[0, _S_INERTIA:_S_INERTIA + 3].copy()
-        self.out = np.zeros(OUT_SIZE)  # the tick kernel's outputs
+        self.mass = float(self.schedule[0, SCHEDULE_MASS])
+        self.inertia = self.schedule[0, SCHEDULE_INERTIA].copy()
+        self.out = np.zeros(OUT.size)  # the tick kernel's outputs
         self.wrench = self.out[OUT_WRENCH]
         self.accel_true = self.out[OUT_ACCEL]
         self.measured = self.out[OUT_MEASURED]
@@ -383,7 +384,7 @@ class Simulator:
         self.wind = self.out[OUT_WIND]
         self.disturbance = self.out[OUT_DISTURBANCE]
         self.sensed = self.out[OUT_SENSED]
-        _sense(0, self.state, self.model, self.work, self.scratch[0, 0:4], self.out)
+        _sense(0, self.state, self.model, self.work, self.scratch[0, :4], self.out)
         self.params_changed = False
         self.status = RUNNING
         self.reason = ""
@@ -407,8 +408,8 @@ class Simulator:
         last = k - 1
         self.params_changed = bool(self._changed_at[last])
         if self.params_changed or last == 0:
-            self.mass = float(self.schedule[last, _S_MASS])
-            self.inertia[:] = self.schedule[last, _S_INERTIA:_S_INERTIA + 3]
+            self.mass = float(self.schedule[last, SCHEDULE_MASS])
+            self.inertia[:] = self.schedule[last, SCHEDULE_INERTIA]
         self.k = k
         self.t = k * self.tick_dt
         if cause != FINE:

@@ -34,7 +34,8 @@ from quad_run.run_config import RunConfig
 from quad_mrac.trajectories import make_trajectory
 from quad_msgs_py import state as S
 from quad_msgs_py.parameters import ScheduledChange, apply_changes
-from quad_sim.simulator import FINE, Simulator, plant_tick
+from quad_sim.simulator import (FINE, OUT_ACCEL, OUT_DISTURBANCE, OUT_TRUE, OUT_WIND, SCHEDULE_INERTIA,
+                                 SCHEDULE_MASS, Simulator, plant_tick)
 
 ProgressCallback = Callable[[int, int, float], None]  # (ticks done, n_ticks, wall s since tick 0)
 
@@ -70,7 +71,7 @@ def lockstep(k0, k1, decimation, dt, trajectory, traj_c, position, pos_buf, pos_
         t = k * dt
         l_t[k, 0] = t
         l_state[k, :] = odom  # the odometry of x_k, before the step
-        l_true[k, :] = sim_out[19:31]  # quad_sim.simulator.OUT_TRUE
+        l_true[k, :] = sim_out[OUT_TRUE]
         if k % decimation == 0:
             trajectory(t, traj_c, ref)
             ref[S.REF_YAW] = yaw_through_quaternion(ref[S.REF_YAW])
@@ -89,11 +90,11 @@ def lockstep(k0, k1, decimation, dt, trajectory, traj_c, position, pos_buf, pos_
         l_cmd[k, :] = command
         l_speeds[k, :] = speeds
         l_thrusts[k, :] = thrusts
-        l_accel[k, :] = sim_out[4:7]
-        l_mass[k, 0] = schedule[k, 0]
-        l_inertia[k, :] = schedule[k, 1:4]
-        l_wind[k, :] = sim_out[31:34]  # OUT_WIND
-        l_dist[k, :] = sim_out[34:40]  # OUT_DISTURBANCE
+        l_accel[k, :] = sim_out[OUT_ACCEL]
+        l_mass[k, 0] = schedule[k, SCHEDULE_MASS]
+        l_inertia[k, :] = schedule[k, SCHEDULE_INERTIA]
+        l_wind[k, :] = sim_out[OUT_WIND]
+        l_dist[k, :] = sim_out[OUT_DISTURBANCE]
         l_att_torque[k, :] = torque
         l_att_xref[k, :] = view1(att_buf, att_lay, X_REF)
         l_att_delta[k, :] = view1(att_buf, att_lay, DELTA)
