@@ -24,6 +24,11 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 __all__ = ["CONFIG", "PYTHON", "ROOT", "in_namespace"]
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "slow: starts graphs, launcher runs or Ray clusters; scripts/test.sh "
+                                       "--quick leaves it out")
+
+
 @pytest.fixture
 def ros_domain():
     """A ROS domain id no other run on this machine uses (quad_run.launcher.domain), for one test."""

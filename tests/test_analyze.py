@@ -33,6 +33,8 @@ from quad_run.run_config import load_run_config
 from quad_bag.reader import BagReader
 from quad_bag.writer import BagWriter
 
+pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
+
 RUNS = ("case2_zero", "pid")
 GRAPH_RATES = ["/**.attitude_rate=100", "/**.position_rate=100"]  # what compare.py passes to launch.py
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"

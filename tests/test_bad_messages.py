@@ -43,6 +43,8 @@ from quad_sim.nodes.simulator_node import SimulatorNode
 
 from conftest import PYTHON
 
+pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
+
 MS = 1_000_000  # one tick of the 1 kHz lockstep [ns]
 
 

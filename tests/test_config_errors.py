@@ -25,6 +25,8 @@ from quad_run.launcher.graph import ALL_NODES, parameter_classes, prepare
 from quad_msgs_py.parameters import ConfigError, ParameterError, apply_changes, parse_override
 from quad_run.run_config import CONTROL_NODES, load_run_config
 
+pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
+
 INT64 = 2**63
 FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 

@@ -19,6 +19,8 @@ from quad_run.launcher.graph import check_namespace
 from rosbags.highlevel import AnyReader
 from scipy.spatial.transform import Rotation
 
+pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
+
 ROOT = Path(__file__).resolve().parents[1]
 PYTHON = str(ROOT / ".venv" / "bin" / "python")
 LAUNCH = [PYTHON, str(ROOT / "scripts" / "launch.py"), "--config", str(ROOT / "config" / "paper_T10.yaml")]

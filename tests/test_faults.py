@@ -22,6 +22,8 @@ from quad_run.launcher.shm import PREFIX, SHM_DIR, ShmLedger
 from quad_faults.campaign import NODES, run_fault
 from quad_faults.run import Run, bag_differences, bag_messages, independent_read, wait_gone
 
+pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
+
 KILL_TICKS = (400, 900)  # a recorder chunk is ~300 ticks: a killed recorder keeps at least one
 EXPECTED = {(f"kill:{n}", "processes"): (1, f"node '{n}' died (killed by SIGKILL)") for n in NODES}
 for _layout in ("processes", "composed"):

@@ -23,6 +23,8 @@ from quad_run.launcher.graph import child_environment, composed_command, prepare
 from quad_run.launcher.supervisor import Progress
 from quad_run.paths import DEFAULT_CONFIG
 
+pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
+
 LAUNCH = [PYTHON, str(ROOT / "scripts" / "launch.py")]
 
 ALLOWED_MODES = "baseline | case1 | case2 | pid | pid_nn"

@@ -19,6 +19,8 @@ from quad_run.run_config import load_run_config
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py import state as S
 
+pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
+
 CONFIG = "config/paper_T10.yaml"
 LEAVES = [(node, name, f, typ, text) for node in ALL_NODES for cls in parameter_classes(node)
           for (name, (f, typ)), text in zip(leaf_fields(cls).items(), descriptions(cls).values())]

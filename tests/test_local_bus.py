@@ -6,6 +6,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 
 from quad_msgs_py.lockstep.local_bus import LocalBus
@@ -13,6 +14,8 @@ from quad_msgs_py.topics import RECORDER, SIMULATOR
 from quad_faults.run import bag_differences, bag_messages, independent_read
 from quad_run.launcher.domain import DomainLease
 from quad_run.launcher.graph import child_environment, composed_command, node_command
+
+pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config" / "paper_T10.yaml"

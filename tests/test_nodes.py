@@ -42,6 +42,8 @@ from quad_sim.simulator import Simulator, SimulatorParams
 from quad_msgs_py.lockstep.api import LockstepNode
 from quad_msgs_py.topics import ATTITUDE_CONTROLLER, POSITION_CONTROLLER, SIMULATOR
 
+pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
+
 DiagnosticArray = message_class(DIAGNOSTICS.type)
 DiagnosticStatus = message_class(GRAPH_STATUS.type)
 SCHEDULE = TickSchedule(1000.0, 500.0)  # position ticks: even k

@@ -38,6 +38,8 @@ from quad_bag.nodes.recorder_node import create_recorder, from_rclpy
 from quad_bag.recorder_params import (PUBLISHER_QOS, RECORDER_QOS, FinalStatus,
                                       RecorderParams, default_bag_name, final_status, request_for, sim_log_time)
 
+pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
+
 TOPICS = {"/quad/odom": Odometry, "/quad/sim/params": JointState, "/clock": Clock}
 # The test graph's tick: 1 s (tick k stamped k s), as the recorder is told, so that its screen
 # (quad_bag.screen) takes every message as the graph's

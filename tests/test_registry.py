@@ -93,6 +93,7 @@ def test_an_unknown_mode_is_refused_with_the_installed_modes():
     assert bad.returncode == 2 and "allowed: baseline | case1 | case2 | dummy_pd | pid | pid_nn" in bad.stderr
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("layout", [("--composed",), ()], ids=["composed", "processes"])
 def test_a_controller_in_one_file_of_its_own_flies_offline_and_through_the_graph_alike(tmp_path, layout):
     mode = ("--set", "position_controller.mode=dummy_pd", "--duration", "2")

@@ -16,6 +16,8 @@ from rosbags.highlevel import AnyReader
 from quad_faults.run import Run
 from quad_msgs_py.topics import DIAGNOSTICS, PARAMETER_EVENTS
 
+pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
+
 WALL_TIME_BY_DESIGN = (DIAGNOSTICS.name,)
 ARGS = ("--duration", "0.6", "--set-at", "0.25", "position_controller.nn.gamma_w=3",
         "--set-at", "0.25", "attitude_controller.mrac.reference_model.omega_n=20")

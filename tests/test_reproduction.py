@@ -2,7 +2,10 @@
 scripts/reproduce.py computes now from its flights (offline, about 30 s of CPU)."""
 import subprocess
 
+import pytest
 from conftest import PYTHON, ROOT
+
+pytestmark = pytest.mark.slow  # every flight of the reproduction page: not in the quick tier
 
 
 def test_every_generated_block_of_the_reproduction_page_is_current():

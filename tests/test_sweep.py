@@ -26,6 +26,8 @@ from quad_run.sweep.sampling import run_table, unit_points
 from quad_run.sweep.spec import Sampling, load_spec
 from quad_run.sweep.store import RUN_COLUMNS, read_rows
 
+pytestmark = pytest.mark.slow  # starts Ray clusters and launcher runs: not in the quick tier
+
 ENV = {**os.environ, "PYTHONUNBUFFERED": "1"}
 TINY = f"""configs: [{CONFIG_DIR / 'paper_T10.yaml'}]
 duration: 1.5

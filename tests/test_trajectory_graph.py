@@ -17,6 +17,8 @@ from quad_msgs_py import state as S
 from quad_msgs_py.parameters import parse_override
 from quad_run.run_config import load_run_config
 
+pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
+
 ROOT = Path(__file__).resolve().parents[1]
 PYTHON = str(ROOT / ".venv" / "bin" / "python")
 DURATION = 1.5  # [s]
