@@ -1,4 +1,5 @@
 """quad_sim.simulator: one tick of the plant, its reports (accel_true, params, status) and parameters."""
+import dataclasses
 import math
 
 import numpy as np
@@ -7,10 +8,12 @@ import pytest
 from quad_msgs_py.parameters import ParameterError, flatten, from_flat
 from quad_msgs_py import state as S
 from quad_msgs_py.kinematics import rotation_matrix
-from quad_sim.scenario import ScenarioParams
+from quad_sim.effects import RotorEffectsParams
+from quad_sim.scenario import MassSchedule, ScenarioParams
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.run_status import DIVERGED, DONE, RUNNING
-from quad_sim.simulator import Simulator, SimulatorParams
+from quad_sim.simulator import (SCHEDULE_COG, SCHEDULE_EFFICIENCY, SCHEDULE_INERTIA, SCHEDULE_MASS, WORK, WORK_BODY,
+                                Simulator, SimulatorParams, plant_at)
 from quad_msgs_py.vehicle_params import VehicleParams
 
 B = SimulatorParams().vehicle.rotor.thrust_coefficient
@@ -158,3 +161,26 @@ def test_validate_physics_dt_must_divide_the_tick():
     with pytest.raises(ParameterError) as err:
         from_flat(SimulatorParams, {**values, "integrator": "leapfrog"}, "simulator")
     assert "euler | rk4" in str(err.value)
+
+
+def test_the_tick_kernel_takes_each_ticks_plant_from_the_change_points_bit_for_bit():
+    """plant_at computes a tick's mass, inertia, CoG and rotor efficiencies from the scenario's
+    change points; they equal quad_sim.scenario.MassSchedule.values and the rotor change at every
+    tick of ramps, steps and a rotor fault, to the bit."""
+    scenario = ScenarioParams(event_time=(0.0105, 0.03, 0.0391), event_mass_scale=(1.0, 0.8, 1.3),
+                              event_inertia_scale=(1.1, 0.9, 1.0), event_ramp=(0.0133, 0.0, 0.0047),
+                              event_cog_offset=(0.0, 0.0, 0.0, 0.01, -0.002, 0.0, 0.003, 0.0, 0.001))
+    rotors = RotorEffectsParams(change_time=0.0207, efficiency_after=(1.0, 0.7, 1.0, 0.0))
+    params = dataclasses.replace(SimulatorParams(), duration=0.05, scenario=scenario, rotors=rotors)
+    sim = Simulator(params, LockstepRates())
+    schedule, vehicle, work = MassSchedule(scenario), params.vehicle, np.zeros(WORK.size)
+    for k in range(sim.n_ticks + 1):
+        t = k * sim.tick_dt
+        s_m, s_j, *cog = schedule.values(t)
+        plant_at(k, sim.model, work)
+        body = work[WORK_BODY]
+        assert body[SCHEDULE_MASS] == vehicle.mass * s_m
+        assert body[SCHEDULE_INERTIA].tolist() == [s_j * i for i in vehicle.inertia]
+        assert body[SCHEDULE_COG].tolist() == cog
+        expected = rotors.efficiency_after if t >= rotors.change_time else rotors.efficiency
+        assert body[SCHEDULE_EFFICIENCY].tolist() == list(expected)

@@ -15,7 +15,22 @@ from __future__ import annotations
 import bisect
 from dataclasses import dataclass
 
+import numpy as np
+
+from quad_msgs_py.jit import Packed
 from quad_msgs_py.parameters import ParameterError, spec
+
+# The values the schedule gives at a time (MassSchedule.values), in order.
+SCALES = Packed()
+SCALE_MASS = SCALES.index("mass_scale")  # s_m [-]
+SCALE_INERTIA = SCALES.index("inertia_scale")  # s_J [-]
+SCALE_COG = SCALES.part("cog_offset", 3)  # c, body FLU [m]
+N_SCALES = SCALES.size
+# One change point of the schedule (MassSchedule.change_points).
+EVENT = Packed()
+EVENT_TIME = EVENT.index("time")  # [s]
+EVENT_RAMP = EVENT.index("ramp")  # [s]
+EVENT_SCALES = EVENT.part("scales", N_SCALES)  # the values after it
 
 
 @dataclass
@@ -67,8 +82,15 @@ class MassSchedule:
             cog = cog * len(self._times)
         self._after = [(m, j, *cog[3 * i:3 * i + 3])
                        for i, (m, j) in enumerate(zip(params.event_mass_scale, params.event_inertia_scale))]
-        initial = (params.initial_mass_scale, params.initial_inertia_scale, *params.initial_cog_offset)
-        self._before = [initial] + self._after[:-1]
+        self.initial = (params.initial_mass_scale, params.initial_inertia_scale, *params.initial_cog_offset)
+        self._before = [self.initial] + self._after[:-1]
+
+    def change_points(self) -> np.ndarray:
+        """(events, EVENT.size): each event's time, ramp and the values after it (EVENT layout)."""
+        points = np.zeros((len(self._times), EVENT.size))
+        points[:, EVENT_TIME], points[:, EVENT_RAMP] = self._times, self._ramps
+        points[:, EVENT_SCALES] = np.reshape(self._after, (-1, N_SCALES))
+        return points
 
     def values(self, t: float) -> tuple[float, ...]:
         """(s_m, s_J, c_x, c_y, c_z) in effect at time t [s] (a step takes effect at its event time)."""

@@ -27,7 +27,8 @@ from quad_sim.dynamics import (ENV_COG, ENV_SIZE, ENV_WIND, GRAVITY, INTEGRATORS
 from quad_sim.effects import (GroundParams, RotorEffectsParams, SensorParams, corrupt, ground_contact,
                               motor_lag)
 from quad_sim.noise import SENSORS, TURBULENCE, TURBULENCE_START, normals
-from quad_sim.scenario import MassSchedule, ScenarioParams
+from quad_sim.scenario import (EVENT, EVENT_RAMP, EVENT_SCALES, EVENT_TIME, N_SCALES, SCALE_COG, SCALE_INERTIA,
+                               SCALE_MASS, MassSchedule, ScenarioParams)
 from quad_sim.wind import N_TURBULENCE, WindParams, advance_turbulence, dryden_discrete, gust, turbulence_axes
 from quad_msgs_py.rotor import mixer_matrix, wrench_from_rotor_speeds
 from quad_msgs_py.vehicle_params import VehicleParams
@@ -122,8 +123,19 @@ _GROUND_ON = MODEL.index("ground_on")
 _FRICTION = MODEL.index("friction")
 _CRASH_SPEED = MODEL.index("crash_speed")
 _IDEAL = MODEL.part("ideal_efficiency", N_ROTORS)  # ones: the efficiencies of intact rotors
+# The true plant's change points (quad_sim.scenario, quad_sim.effects.RotorEffectsParams): each
+# tick's SCHEDULE row is computed from them (plant_at), never stored per tick.
+_VEHICLE_MASS = MODEL.index("vehicle_mass")  # m [kg]
+_VEHICLE_INERTIA = MODEL.part("vehicle_inertia", 3)  # I_b [kg m^2]
+_INITIAL_SCALES = MODEL.part("initial_scales", N_SCALES)  # s_m, s_J, c until the first event
+_EFFICIENCY_BEFORE = MODEL.part("efficiency_before", N_ROTORS)
+_EFFICIENCY_CHANGE = MODEL.index("efficiency_change_time")  # [s]
+_EFFICIENCY_AFTER = MODEL.part("efficiency_after", N_ROTORS)
+_N_EVENTS = MODEL.index("n_events")
+_EVENTS = MODEL.tail("events")  # one quad_sim.scenario.EVENT after the other
+_EVENT_SIZE = EVENT.size
 
-# One row per tick k of the schedule, sampled at t_k: what the true plant is at that tick.
+# What the true plant is at tick k, sampled at t_k (plant_at: the body of a tick, WORK_BODY).
 SCHEDULE = Packed()
 SCHEDULE_MASS = SCHEDULE.index("mass")  # [kg]
 SCHEDULE_INERTIA = SCHEDULE.part("inertia", 3)  # [kg m^2]
@@ -132,6 +144,8 @@ SCHEDULE_EFFICIENCY = SCHEDULE.part("efficiency", N_ROTORS)
 
 # The mutable per-run array: the state of the effects.
 WORK = Packed()
+WORK_BODY = WORK.part("body", SCHEDULE.size)  # the true plant of the tick (SCHEDULE layout)
+_W_SCALES = WORK.part("scales", N_SCALES)  # the scenario's scales of the tick (quad_sim.scenario)
 _W_ENV = WORK.part("env", ENV_SIZE)  # wind, CoG offset of the tick: quad_sim.dynamics.derivative's env
 _W_TURBULENCE = WORK.part("turbulence", N_TURBULENCE)  # Dryden filter states
 _W_SCRATCH = WORK.part("turbulence_scratch", N_TURBULENCE)
@@ -150,6 +164,45 @@ OUT_TRUE = OUT.part("true", S.SIZE)  # the true state of the next tick as /quad/
 OUT_WIND = OUT.part("wind", 3)  # the wind of the tick, world [m/s]
 OUT_DISTURBANCE = OUT.part("disturbance", 6)  # force, torque the scenario adds, body [N, N m] (Simulator)
 OUT_SENSED = OUT.part("sensed", S.SIZE)  # the odometry of the next tick before the quaternion (what /quad/odom encodes)
+
+
+@kernel
+def _event(model: np.ndarray, i: int) -> np.ndarray:
+    """Change point i (quad_sim.scenario.EVENT layout)."""
+    return model[_EVENTS + i * _EVENT_SIZE:_EVENTS + (i + 1) * _EVENT_SIZE]
+
+
+@kernel
+def plant_at(k: int, model: np.ndarray, work: np.ndarray) -> None:
+    """Tick k's true plant into work[WORK_BODY] (SCHEDULE layout), from the change points in
+    ``model``: the scales of quad_sim.scenario.MassSchedule.values (the same operations, so the same
+    bits) and the rotors' efficiencies before or after their change."""
+    t = k * model[_TICK_DT]
+    scales = work[_W_SCALES]
+    last = -1  # the last event started by t
+    for i in range(int(model[_N_EVENTS])):
+        if _event(model, i)[EVENT_TIME] <= t:
+            last = i
+    before = model[_INITIAL_SCALES] if last < 1 else _event(model, last - 1)[EVENT_SCALES]
+    if last < 0:
+        scales[:] = before
+    else:
+        event = _event(model, last)
+        elapsed, ramp, after = t - event[EVENT_TIME], event[EVENT_RAMP], event[EVENT_SCALES]
+        if elapsed >= ramp:
+            scales[:] = after
+        else:
+            f = elapsed / ramp
+            for n in range(N_SCALES):
+                scales[n] = before[n] + f * (after[n] - before[n])
+    body = work[WORK_BODY]
+    body[SCHEDULE_MASS] = model[_VEHICLE_MASS] * scales[SCALE_MASS]
+    inertia, vehicle_inertia = body[SCHEDULE_INERTIA], model[_VEHICLE_INERTIA]
+    for n in range(3):
+        inertia[n] = scales[SCALE_INERTIA] * vehicle_inertia[n]
+    body[SCHEDULE_COG] = scales[SCALE_COG]
+    body[SCHEDULE_EFFICIENCY] = (model[_EFFICIENCY_AFTER] if t >= model[_EFFICIENCY_CHANGE]
+                                 else model[_EFFICIENCY_BEFORE])
 
 
 @kernel
@@ -235,12 +288,14 @@ def _disturbance(state: np.ndarray, mass: float, constants: np.ndarray, env: np.
 
 
 @kernel
-def plant_tick(k: int, rotor_speeds: np.ndarray, state: np.ndarray, model: np.ndarray, body: np.ndarray,
-               work: np.ndarray, method: int, n_steps: int, scratch: np.ndarray, out: np.ndarray) -> int:
+def plant_tick(k: int, rotor_speeds: np.ndarray, state: np.ndarray, model: np.ndarray, work: np.ndarray,
+               method: int, n_steps: int, scratch: np.ndarray, out: np.ndarray) -> int:
     """One call per tick k: wind and rotors -> wrench (OUT_WRENCH); integrate the tick (mean
     acceleration: OUT_ACCEL); ground contact; the odometry of the new state (OUT_MEASURED, OUT_TRUE,
-    OUT_SENSED); check divergence. body: tick k's row of the schedule (mass, inertia, CoG,
-    efficiencies); work: the effects' state (Simulator)."""
+    OUT_SENSED); check divergence. work: the effects' state, and the true plant of tick k
+    (WORK_BODY: mass, inertia, CoG, efficiencies), which the tick computes first (plant_at)."""
+    plant_at(k, model, work)
+    body = work[WORK_BODY]
     wrench = out[OUT_WRENCH]
     env = work[_W_ENV]
     if model[_WIND_ON] != 0.0:
@@ -299,7 +354,7 @@ class Simulator:
     their command, the CoG offset's moment), ``params_changed``, ``status`` (running, done, diverged,
     crashed) and ``reason``. ``disturbed``: the scenario has wind, a CoG offset, rotor or sensor
     effects (the node publishes wind, disturbance and true state only then). The tick kernel's
-    inputs are public (``model``, ``schedule``, ``work``, ``method``, ``substeps``, ``scratch``,
+    inputs are public (``model``, ``work``, ``method``, ``substeps``, ``scratch``,
     ``out``) so the offline lockstep can call :func:`plant_tick` itself.
     """
 
@@ -351,22 +406,19 @@ class Simulator:
         m[_SENSOR_BIAS] = sensors.bias
         m[_DELAY] = sensors.delay_ticks
         m[_GROUND_ON], m[_FRICTION], m[_CRASH_SPEED] = ground.enabled, ground.friction, ground.crash_speed
-        # The schedule sampled at every t_k once: the tick kernel (and the offline lockstep) read it.
-        values = np.array([MassSchedule(params.scenario).values(k * self.tick_dt)
-                           for k in range(self.n_ticks + 1)]).reshape(-1, 5)
-        self.schedule = np.zeros((self.n_ticks + 1, SCHEDULE.size))
-        self.schedule[:, SCHEDULE_MASS] = vehicle.mass * values[:, 0]
-        self.schedule[:, SCHEDULE_INERTIA] = np.outer(values[:, 1], np.array(vehicle.inertia, dtype=float))
-        self.schedule[:, SCHEDULE_COG] = values[:, 2:5]
-        after = np.arange(self.n_ticks + 1) * self.tick_dt >= rotors.change_time
-        self.schedule[:, SCHEDULE_EFFICIENCY] = np.where(after[:, None], rotors.efficiency_after,
-                                                                     rotors.efficiency)
-        self.disturbed = bool(wind.active or rotors.active or sensors.active or np.any(values[:, 2:5]))
+        scenario = params.scenario
+        m[_VEHICLE_MASS], m[_VEHICLE_INERTIA] = vehicle.mass, vehicle.inertia
+        schedule = MassSchedule(scenario)
+        m[_INITIAL_SCALES] = schedule.initial
+        m[_EFFICIENCY_BEFORE], m[_EFFICIENCY_AFTER] = rotors.efficiency, rotors.efficiency_after
+        m[_EFFICIENCY_CHANGE] = rotors.change_time
+        events = schedule.change_points()
+        m[_N_EVENTS] = len(events)
+        self.model = m = np.concatenate([m, np.ravel(events)])
+        reached = events[events[:, EVENT_TIME] <= self.n_ticks * self.tick_dt]  # the events within the run
+        cog = np.any(scenario.initial_cog_offset) or np.any(reached[:, EVENT_SCALES][:, SCALE_COG])
+        self.disturbed = bool(wind.active or rotors.active or sensors.active or cog)
         m[_DISTURBED] = self.disturbed
-        self.mass_by_tick = self.schedule[:, SCHEDULE_MASS]
-        # changed_at[k]: tick k's mass or inertia differs from tick k - 1's (never at tick 0)
-        self._changed_at = np.zeros(self.n_ticks + 1, dtype=bool)
-        self._changed_at[1:] = np.any(values[1:, :2] != values[:-1, :2], axis=1)
         self.scratch = np.zeros((SCRATCH_ROWS, S.SIZE))
 
         self.k = 0
@@ -374,8 +426,10 @@ class Simulator:
         self.state = np.zeros(S.SIZE)
         self.state[S.POSITION] = params.initial_position
         self.state[S.YAW] = params.initial_yaw
-        self.mass = float(self.schedule[0, SCHEDULE_MASS])
-        self.inertia = self.schedule[0, SCHEDULE_INERTIA].copy()
+        plant_at(0, self.model, self.work)
+        body = self.work[WORK_BODY]
+        self.mass = float(body[SCHEDULE_MASS])
+        self.inertia = body[SCHEDULE_INERTIA].copy()
         self.out = np.zeros(OUT.size)  # the tick kernel's outputs
         self.wrench = self.out[OUT_WRENCH]
         self.accel_true = self.out[OUT_ACCEL]
@@ -389,6 +443,12 @@ class Simulator:
         self.status = RUNNING
         self.reason = ""
 
+    def mass_at(self, k: int) -> float:
+        """The true mass of tick k [kg], as the tick kernel computes it."""
+        work = np.zeros(WORK.size)
+        plant_at(k, self.model, work)
+        return float(work[WORK_BODY][SCHEDULE_MASS])
+
     def odometry(self, out: np.ndarray) -> None:
         """The measured 12-state a receiver of /quad/odom decodes, into ``out`` (12,)."""
         out[:] = self.measured
@@ -398,18 +458,20 @@ class Simulator:
         if self.status != RUNNING:
             raise RuntimeError(f"simulator: step() called with status '{self.status}'")
         k = self.k
-        cause = plant_tick(k, rotor_speeds, self.state, self.model, self.schedule[k], self.work, self.method,
-                           self.substeps, self.scratch, self.out)
+        cause = plant_tick(k, rotor_speeds, self.state, self.model, self.work, self.method, self.substeps,
+                           self.scratch, self.out)
         self.advanced(k + 1, cause)
 
     def advanced(self, k: int, cause: int) -> None:
         """Bookkeeping after ticks up to k - 1 were integrated by the tick kernel (here or in the
         offline lockstep): time, the mass and inertia of tick k - 1, status and reason."""
         last = k - 1
-        self.params_changed = bool(self._changed_at[last])
+        body = self.work[WORK_BODY]  # the true plant of tick k - 1, the last integrated
+        self.params_changed = last > 0 and (body[SCHEDULE_MASS] != self.mass
+                                            or bool(np.any(body[SCHEDULE_INERTIA] != self.inertia)))
         if self.params_changed or last == 0:
-            self.mass = float(self.schedule[last, SCHEDULE_MASS])
-            self.inertia[:] = self.schedule[last, SCHEDULE_INERTIA]
+            self.mass = float(body[SCHEDULE_MASS])
+            self.inertia[:] = body[SCHEDULE_INERTIA]
         self.k = k
         self.t = k * self.tick_dt
         if cause != FINE:

@@ -35,7 +35,7 @@ from quad_mrac.trajectories import make_trajectory
 from quad_msgs_py import state as S
 from quad_msgs_py.parameters import ScheduledChange, apply_changes
 from quad_sim.simulator import (FINE, OUT_ACCEL, OUT_DISTURBANCE, OUT_TRUE, OUT_WIND, SCHEDULE_INERTIA,
-                                 SCHEDULE_MASS, Simulator, plant_tick)
+                                 SCHEDULE_MASS, WORK_BODY, Simulator, plant_tick)
 
 ProgressCallback = Callable[[int, int, float], None]  # (ticks done, n_ticks, wall s since tick 0)
 
@@ -52,14 +52,14 @@ _SIGNATURE = types.UniTuple(types.int64, 2)(
     F64,  # flatness coefficients
     _CONTROLLER, F64, LAYOUT,  # attitude controller kernel, workspace
     F64_2D, F64, F64, F64, F64,  # mixer inverse, coefficients, wrench, thrusts, speeds
-    F64, F64, F64, F64_2D, F64, types.int64, types.int64, F64_2D, F64,  # plant (see Simulator)
+    F64, F64, F64, F64, types.int64, types.int64, F64_2D, F64,  # plant (see Simulator)
     F64, F64, types.UniTuple(F64_2D, len(_LOG_FIELDS)))  # reference, attitude command, log
 
 
 @njit(_SIGNATURE, cache=True, nogil=True)
 def lockstep(k0, k1, decimation, dt, trajectory, traj_c, position, pos_buf, pos_lay, conv_c,
              attitude, att_buf, att_lay, mix_inv, mix_c, wrench, thrusts, speeds, odom, sim_state,
-             sim_model, schedule, work, method, substeps, scratch, sim_out, ref, command, log):
+             sim_model, work, method, substeps, scratch, sim_out, ref, command, log):
     """Ticks k0 .. k1 - 1 (or until divergence); returns (next tick, plant_tick's cause).
 
     log: 2-D views, one row per tick, in the order of _LOG_FIELDS."""
@@ -67,6 +67,7 @@ def lockstep(k0, k1, decimation, dt, trajectory, traj_c, position, pos_buf, pos_
      l_accel, l_mass, l_inertia, l_att_torque, l_att_xref, l_att_delta, l_true, l_wind, l_dist) = log
     u, torque = view1(pos_buf, pos_lay, OUT), view1(att_buf, att_lay, OUT)
     theta = view1(pos_buf, pos_lay, THETA)
+    body = work[WORK_BODY]  # the true plant of the tick plant_tick integrates
     for k in range(k0, k1):
         t = k * dt
         l_t[k, 0] = t
@@ -79,8 +80,7 @@ def lockstep(k0, k1, decimation, dt, trajectory, traj_c, position, pos_buf, pos_
             convert_attitude(u, odom[S.YAW], ref[S.REF_YAW], conv_c, command)
         attitude(odom, command, att_buf, att_lay)
         motor_command(command[S.ATT_THRUST], torque, mix_inv, mix_c, wrench, thrusts, speeds)
-        cause = plant_tick(k, speeds, sim_state, sim_model, schedule[k], work, method, substeps,
-                           scratch, sim_out)
+        cause = plant_tick(k, speeds, sim_state, sim_model, work, method, substeps, scratch, sim_out)
         l_ref[k, :] = ref
         l_u[k, :] = u
         l_delta[k, :] = view1(pos_buf, pos_lay, DELTA)
@@ -91,8 +91,8 @@ def lockstep(k0, k1, decimation, dt, trajectory, traj_c, position, pos_buf, pos_
         l_speeds[k, :] = speeds
         l_thrusts[k, :] = thrusts
         l_accel[k, :] = sim_out[OUT_ACCEL]
-        l_mass[k, 0] = schedule[k, SCHEDULE_MASS]
-        l_inertia[k, :] = schedule[k, SCHEDULE_INERTIA]
+        l_mass[k, 0] = body[SCHEDULE_MASS]
+        l_inertia[k, :] = body[SCHEDULE_INERTIA]
         l_wind[k, :] = sim_out[OUT_WIND]
         l_dist[k, :] = sim_out[OUT_DISTURBANCE]
         l_att_torque[k, :] = torque
@@ -144,7 +144,7 @@ class ClosedLoop:
                 pos.kernel, pos.ws.buf, pos.ws.layout, self.converter.coefficients,
                 att.kernel, att.ws.buf, att.ws.layout, mixer.inverse, mixer.coefficients,
                 mixer.wrench, mixer.thrusts, mixer.speeds, sim.measured, sim.state, sim.model,
-                sim.schedule, sim.work, sim.method, sim.substeps, sim.scratch,
+                sim.work, sim.method, sim.substeps, sim.scratch,
                 sim.out, ref, command, log)
         due: dict[int, list[ScheduledChange]] = {}
         for change in self.cfg.schedule:

@@ -41,7 +41,7 @@ def attitude_response(mode: str, axis: int, omega: float, amplitude: float = 0.1
         sim.odometry(odom)
         angle[k] = odom[S.ROLL + axis]
         command[axis] = amplitude * math.sin(omega * t[k])
-        command[S.ATT_THRUST] = sim.mass_by_tick[k] * g / (math.cos(odom[S.ROLL]) * math.cos(odom[S.PITCH]))
+        command[S.ATT_THRUST] = sim.mass_at(k) * g / (math.cos(odom[S.ROLL]) * math.cos(odom[S.PITCH]))
         mixer.mix(command[S.ATT_THRUST], att.update(odom, command))
         sim.step(mixer.speeds)
         if sim.status != RUNNING and k < sim.n_ticks - 1:
