@@ -106,3 +106,80 @@ def test_a_controller_in_one_file_of_its_own_flies_offline_and_through_the_graph
     off, on = (json.loads((tmp_path / d / "metrics.json").read_text()) for d in ("offline", "graph"))
     assert on["position_mode"] == off["position_mode"] == "dummy_pd" and on["status"] == off["status"] == "done"
     assert {k: v for k, v in on.items() if k.endswith("_ise")} == {k: v for k, v in off.items() if k.endswith("_ise")}
+
+
+NUMPY_PD = '''"""A position controller as control researchers write one: a plain numpy step, no numba."""
+import numpy as np
+
+from quad_mrac.controller_workspace import HEAD, OUT, head_specs
+from quad_mrac.position_controller_template import PositionController
+from quad_msgs_py.jit import Fields
+
+FIELDS = Fields(HEAD)
+
+
+def rotation(roll, pitch, yaw):
+    """Body to world, Rz(yaw) Ry(pitch) Rx(roll)."""
+    cr, sr, cp, sp, cy, sy = np.cos(roll), np.sin(roll), np.cos(pitch), np.sin(pitch), np.cos(yaw), np.sin(yaw)
+    return np.array([[cp * cy, sr * sp * cy - cr * sy, cr * sp * cy + sr * sy],
+                     [cp * sy, sr * sp * sy + cr * cy, cr * sp * sy - sr * cy],
+                     [-sp, sr * cp, cr * cp]])
+
+
+def numpy_pd_step(state, reference, buf, layout):
+    """u = a_d + 10 (v_d - v) + 25 (p_d - p) + g e_z, with v = R V^b."""
+    velocity = rotation(*state[3:6]) @ state[6:9]
+    start, rows, cols = layout[OUT]
+    u = reference[7:10] + 10.0 * (reference[4:7] - velocity) + 25.0 * (reference[0:3] - state[0:3])
+    buf[start:start + rows * cols] = u + np.array([0.0, 0.0, 9.81])
+
+
+class NumpyPd(PositionController):
+    mode = "numpy_pd"
+
+    def build(self):
+        return numpy_pd_step, FIELDS.workspace(head_specs())
+'''
+
+
+def numpy_plugin(root) -> dict:
+    """A team's package with the numpy controller above, installed as test_registry's plugin is."""
+    root.mkdir()
+    (root / "numpy_pd.py").write_text(NUMPY_PD)
+    info = root / "numpy_pd-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: numpy_pd\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text("[quad_mrac.position_controllers]\nnumpy_pd = numpy_pd\n")
+    return dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, (str(root), os.environ.get("PYTHONPATH")))))
+
+
+@pytest.mark.slow
+def test_a_numpy_controller_flies_offline_as_python_and_through_the_graph_with_the_same_numbers(tmp_path):
+    env = numpy_plugin(tmp_path / "team")
+    mode = ("--set", "position_controller.mode=numpy_pd", "--duration", "2")
+    offline = run("simulate.py", "--config", str(CONFIG), *mode, "--quiet", "--out", str(tmp_path / "offline"),
+                  env=env)
+    assert offline.returncode == 0 and "Traceback" not in offline.stderr, offline.stderr[-2000:]
+    said = [line for line in offline.stderr.splitlines() if "not compiled" in line]
+    assert said == ["[offline] the position controller's step is not compiled (numba): the offline runner flies "
+                    "it as Python, slower, with the same numbers"]
+    metrics = json.loads((tmp_path / "offline" / "metrics.json").read_text())
+    assert metrics["status"] == "done" and metrics["position_mode"] == "numpy_pd"
+    graph = run("launch.py", "--config", str(CONFIG), *mode, "--composed", "--check-offline", "--out",
+                str(tmp_path / "graph"), env=env)
+    assert graph.returncode == 0, graph.stderr[-3000:]  # --check-offline: every signal equal, bit for bit
+
+
+def test_the_python_loop_of_the_offline_runner_gives_the_compiled_loops_bits():
+    """The fallback is the same loop (its Python source): forced on a compiled controller, every
+    signal of the run equals the compiled loop's."""
+    from quad_run.offline import closed_loop
+    from quad_run.run_config import load_run_config
+    cfg = load_run_config(CONFIG, ["position_controller.mode=case1"], 0.3)
+    compiled_run = closed_loop.ClosedLoop(cfg).run()
+    python = closed_loop.ClosedLoop(cfg)
+    python.python_steps = ["position controller"]
+    python_run = python.run()
+    for name, value in vars(compiled_run.series).items():
+        assert np.array_equal(value, getattr(python_run.series, name)), name
+    assert (python_run.status, python_run.reason) == (compiled_run.status, compiled_run.reason)

@@ -57,6 +57,11 @@ if not os.environ.get("NUMBA_CACHE_DIR"):
 
 kernel = njit(cache=True, nogil=True)
 
+
+def compiled(function: object) -> bool:
+    """Whether ``function`` is a numba kernel (a plain Python or numpy step is not)."""
+    return isinstance(function, numba.core.registry.CPUDispatcher)
+
 # Role step kernels have one fixed signature per role, so the offline lockstep can take any of them
 # as a first-class function (a typed function pointer): one compiled (and cached) lockstep serves
 # every controller mode, and a new mode needs no change there. They are compiled on first use, not

@@ -7,7 +7,9 @@ tick is the one in force (held between position ticks, like u), the same series 
 value crosses the same representation it has on the wire (attitudes through the quaternion), so
 the graph and this loop give the same numbers. The loop itself is one numba kernel that receives
 each role's step kernel and workspace (the objects the nodes use), so a tick costs no Python
-dispatch at all. Scheduled parameter changes (RunConfig.schedule) split the run into segments: the
+dispatch at all. A role whose step is plain Python or numpy (not compiled) runs the same loop as
+Python (:data:`PYTHON_LOOP`): the same kernels in the same order, so the same bits; for case1 the
+loop alone costs 13.5 instead of 4.5 us a tick, before the Python step's own time. Scheduled parameter changes (RunConfig.schedule) split the run into segments: the
 loop stops before a change's tick and quad_mrac.controller_workspace.retune applies it, as the node
 does at that tick's boundary.
 """
@@ -22,7 +24,7 @@ import numpy as np
 from quad_msgs_py.frames import yaw_through_quaternion
 from numba import njit, types
 
-from quad_msgs_py.jit import (CONTROLLER_SIGNATURE, F64, F64_2D, LAYOUT, TRAJECTORY_SIGNATURE,
+from quad_msgs_py.jit import (CONTROLLER_SIGNATURE, F64, F64_2D, LAYOUT, TRAJECTORY_SIGNATURE, compiled,
                               view1)
 from quad_mrac.attitude_controllers import make_attitude_controller
 from quad_mrac.controller_workspace import DELTA, NORMS, OUT, THETA, X_REF, retune
@@ -103,6 +105,9 @@ def lockstep(k0, k1, decimation, dt, trajectory, traj_c, position, pos_buf, pos_
     return k1, FINE
 
 
+PYTHON_LOOP = lockstep.py_func  # the loop above as Python, for steps numba cannot take
+
+
 @dataclass
 class RunResult:
     series: TimeSeries  # the ticks actually run
@@ -123,6 +128,10 @@ class ClosedLoop:
         self.converter = FlatnessConverter(cfg.flatness_converter)
         self.attitude = make_attitude_controller(cfg.attitude_controller, cfg.rates)
         self.mixer = MotorMixer(cfg.attitude_controller.rotor)
+        steps = {"trajectory": self.trajectory.kernel, "position controller": self.position.kernel,
+                 "attitude controller": self.attitude.kernel}
+        self.python_steps = [role for role, step in steps.items() if not compiled(step)]
+        """The roles whose step is not compiled: the loop then runs as Python."""
 
     def apply(self, change: ScheduledChange) -> None:
         """A scheduled change, between two ticks: the controller node it names takes it (the
@@ -150,12 +159,13 @@ class ClosedLoop:
         for change in self.cfg.schedule:
             due.setdefault(change.tick(sim.tick_dt), []).append(change)
         k, cause = 0, FINE
+        loop = PYTHON_LOOP if self.python_steps else lockstep
         start = first = time.perf_counter()
         while k < n and cause == FINE:
             for change in due.pop(k, []):
                 self.apply(change)
             end = min([1 if k == 0 else min(n, k + chunk)] + [j for j in due if j > k])
-            k, cause = lockstep(k, end, *args)
+            k, cause = loop(k, end, *args)
             if k == 1:  # tick 0 alone: it pays numba's start-up (cache loading)
                 first = time.perf_counter()
             if progress is not None:

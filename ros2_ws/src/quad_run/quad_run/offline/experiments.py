@@ -6,6 +6,7 @@ paper_T10.yaml), so the offline runner and the graph's experiment command run th
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 from typing import TYPE_CHECKING
 
@@ -29,10 +30,23 @@ EXPERIMENTS: dict[str, list[str]] = {
 }
 
 
+_SAID: set[str] = set()
+
+
+def _say_once(line: str) -> None:
+    """``line`` on stderr, once per process (a sweep runs many flights)."""
+    if line not in _SAID:
+        _SAID.add(line)
+        print(f"[offline] {line}", file=sys.stderr)
+
+
 def run_offline(cfg: RunConfig, out: Path | None, progress: ProgressCallback | None = None) -> dict:
     """Run ``cfg`` through the closed loop; write out/series.npz and out/metrics.json (if ``out``)."""
     from quad_run.offline.closed_loop import ClosedLoop  # its kernels compile on import: after the checks
     loop = ClosedLoop(cfg)
+    for role in loop.python_steps:
+        _say_once(f"the {role}'s step is not compiled (numba): the offline runner flies it as Python, "
+                  "slower, with the same numbers")
     result = loop.run(progress)
     metrics = run_metrics(result.series, cfg, result.status, result.reason, result.wall_s)
     metrics["startup_s"] = result.startup_s
