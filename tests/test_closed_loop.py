@@ -10,9 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quad_msgs_py.parameters import parse_set_at
 from quad_run.offline.closed_loop import ClosedLoop
-from quad_run.offline.experiments import EXPERIMENTS
-from quad_run.analysis.metrics import TimeSeries, run_metrics
+from quad_run.offline.experiments import EXPERIMENTS, run_offline
+from quad_run.analysis.metrics import MetricsAccumulator, TimeSeries, run_metrics
 from quad_run.run_config import load_run_config
 from quad_msgs_py import state as S
 
@@ -153,3 +154,30 @@ def test_absurd_gains_end_in_divergence_with_a_reason(override):
     assert metrics["status"] == "diverged"
     assert "tilt" in metrics["reason"] or "min_altitude" in metrics["reason"]
     assert metrics["duration_s"] < 5.0 and len(s.t) == metrics["ticks"]  # measured: 1.6 s, 1.9 s
+
+
+def test_a_streamed_run_writes_the_series_and_metrics_a_kept_run_gives_bit_for_bit(tmp_path):
+    """run_offline streams the series into its metrics and series.npz a chunk at a time; the file
+    holds the kept series' every value and the metrics are the kept series' (a scheduled change
+    splits a chunk; the payload drop at 35 s is inside the run)."""
+    cfg = load_run_config(T10, ["position_controller.mode=case2"], 41.0).with_schedule(
+        [parse_set_at("37.3", "position_controller.case2.gamma_theta=50.0")])
+    kept = ClosedLoop(cfg).run()
+    metrics = run_offline(cfg, tmp_path)
+    streamed = TimeSeries.load(tmp_path / "series.npz")
+    for name, value in vars(kept.series).items():
+        assert np.array_equal(value, getattr(streamed, name)), name
+    expected = run_metrics(kept.series, cfg, kept.status, kept.reason, metrics["wall_s"])
+    assert {k: v for k, v in metrics.items() if k not in ("rtf", "startup_s")} == \
+        {k: v for k, v in expected.items() if k != "rtf"}
+    assert not list(tmp_path.glob(".series-*"))  # the raw files are gone
+
+
+def test_the_metrics_do_not_depend_on_the_pieces_a_series_comes_in():
+    _, series = experiment("case1", duration=20.0)
+    whole = MetricsAccumulator(1e-3, True)
+    whole.add(series)
+    pieces = MetricsAccumulator(1e-3, True)
+    for start, stop in [(0, 1), (1, 4095), (4095, 4097), (4097, 12000), (12000, len(series.t))]:
+        pieces.add(series.rows(start, stop))
+    assert whole.result() == pieces.result()

@@ -62,7 +62,19 @@ class TimeSeries:
 
     def truncated(self, n: int) -> "TimeSeries":
         """The first n ticks."""
-        return TimeSeries(**{f.name: getattr(self, f.name)[:n] for f in fields(self)})
+        return self.rows(0, n)
+
+    def rows(self, start: int, stop: int) -> "TimeSeries":
+        """Ticks start .. stop - 1 of this series (views)."""
+        return TimeSeries(**{f.name: getattr(self, f.name)[start:stop] for f in fields(self)})
+
+    def copy(self) -> "TimeSeries":
+        return TimeSeries(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
+
+    @classmethod
+    def concatenate(cls, pieces: "list[TimeSeries]") -> "TimeSeries":
+        """The pieces one after the other."""
+        return cls(**{f.name: np.concatenate([getattr(p, f.name) for p in pieces]) for f in fields(cls)})
 
     def undisturbed(self, name: str) -> np.ndarray:
         """What the scenario truth field ``name`` (SCENARIO_FIELDS) holds when the scenario does not
@@ -127,6 +139,147 @@ def _float(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
+BLOCK = 4096  # ticks: the metrics sum each block of ticks k in [b BLOCK, (b + 1) BLOCK), then the blocks
+
+
+class _Sums:
+    """Sums over one window of the ticks seen so far."""
+
+    def __init__(self, lo: float, hi: float) -> None:
+        self.lo, self.hi = lo, hi
+        self.ticks = 0
+        self.ise: list[float] = []
+        self.ise_ref: list[float] = []
+        self.z_err: list[float] = []
+        self.delta_err: list[float] = []
+        self.delta: list[float] = []
+
+    def add(self, block: TimeSeries) -> None:
+        m = (block.t >= self.lo - 1e-9) & (block.t < self.hi - 1e-9)
+        if not np.any(m):
+            return
+        st, ref = block.state_true[m], block.reference[m]
+        self.ticks += int(np.count_nonzero(m))
+        e = st[:, S.X:S.Y + 1] - ref[:, 0:2]
+        self.ise.append(float(np.sum(e * e)))
+        e_ref = st[:, [S.X, S.Y]] - block.x_ref[m][:, [0, 2]]
+        self.ise_ref.append(float(np.sum(e_ref * e_ref)))
+        self.z_err.append(float(np.sum(ref[:, 2] - st[:, S.Z])))
+        ideal = block.accel_true[m] - block.u[m]
+        err = block.delta_hat[m] - ideal
+        self.delta_err.append(float(np.sum(err * err)))
+        self.delta.append(float(np.sum(ideal * ideal)))
+
+    def mean(self, partials: list[float]) -> float:
+        return math.fsum(partials) / self.ticks
+
+
+class MetricsAccumulator:
+    """The metrics of :func:`compute_metrics`, fed a run's series in pieces of any length, in tick
+    order (ours): it holds one block of ticks at most, so a run of any length costs the same memory.
+    Each sum is taken per block of :data:`BLOCK` ticks counted from tick 0, then over the blocks
+    (math.fsum), so the pieces' lengths never change a bit of the result."""
+
+    def __init__(self, dt: float, uses_nn: bool, gravity: float = 9.81,
+                 window: tuple[float, float] | None = None) -> None:
+        self.dt, self.uses_nn, self.gravity, self.given = dt, uses_nn, gravity, window
+        self.ticks = 0
+        self.first_t: float | None = None
+        self.last_t: float | None = None
+        self._pending: list[TimeSeries] = []
+        self._pending_ticks = 0
+        self._windows = {"article": _Sums(*XY_WINDOW), "whole": _Sums(-math.inf, math.inf),
+                         **({"given": _Sums(*window)} if window is not None else {}),
+                         **{key: _Sums(a, b) for key, (a, b) in Z_WINDOWS.items()}}
+        self._has_ref = False
+        self._min_cos_tilt = math.nan
+        self._max_thrust_to_weight = math.nan
+        self._min_z = math.nan
+        self._below_ground_t: float | None = None
+
+    def add(self, piece: TimeSeries) -> None:
+        """The next ticks of the run."""
+        n = len(piece.t)
+        if n == 0:
+            return
+        if self.first_t is None:
+            self.first_t = float(piece.t[0])
+        self.last_t = float(piece.t[-1])
+        at = 0
+        while at < n:
+            room = BLOCK - self._pending_ticks
+            self._pending.append(piece.rows(at, min(n, at + room)).copy())  # the piece may be reused
+            self._pending_ticks += min(n, at + room) - at
+            at += room
+            if self._pending_ticks == BLOCK:
+                self._block()
+
+    def _block(self) -> None:
+        block = self._pending[0] if len(self._pending) == 1 else TimeSeries.concatenate(self._pending)
+        self._pending, self._pending_ticks = [], 0
+        self.ticks += len(block.t)
+        for sums in self._windows.values():
+            sums.add(block)
+        self._has_ref = self._has_ref or bool(np.any(block.x_ref))
+        st = block.state_true
+        cos_tilt = np.clip(np.cos(st[:, S.ROLL]) * np.cos(st[:, S.PITCH]), -1.0, 1.0)
+        self._min_cos_tilt = float(np.nanmin([self._min_cos_tilt, *_finite_extreme(np.nanmin, cos_tilt)]))
+        ratio = block.rotor_thrusts.sum(axis=1) / (block.mass * self.gravity)
+        self._max_thrust_to_weight = float(np.nanmax([self._max_thrust_to_weight, *_finite_extreme(np.nanmax, ratio)]))
+        self._min_z = float(np.nanmin([self._min_z, *_finite_extreme(np.nanmin, st[:, S.Z])]))
+        below = np.flatnonzero(st[:, S.Z] < 0.0)
+        if self._below_ground_t is None and below.size:
+            self._below_ground_t = float(block.t[below[0]])
+
+    def result(self) -> dict[str, Any]:
+        """The metrics of every tick added."""
+        if self._pending:
+            self._block()
+        dt, n = self.dt, self.ticks
+        out: dict[str, Any] = {"duration_s": float(n * dt), "ticks": int(n)}
+        end = float(n * dt)
+        covers = n > 0 and not (self.last_t + dt < XY_WINDOW[1] - 1e-9 or self.first_t > XY_WINDOW[0] + 1e-9)
+        if self.given is not None:
+            lo, hi = self.given
+            if not 0.0 <= lo < hi <= end + 1e-9:
+                raise ValueError(f"window {lo:g}:{hi:g} s is not inside the flight (0:{end:g} s)")
+            (lo, hi), origin, sums = (float(lo), float(hi)), WINDOW_GIVEN, self._windows["given"]
+        elif covers:
+            (lo, hi), origin, sums = XY_WINDOW, WINDOW_ARTICLE, self._windows["article"]
+        else:
+            (lo, hi), origin, sums = (0.0, end), WINDOW_WHOLE, self._windows["whole"]
+        out.update(window_s=[lo, hi], window_origin=origin)
+        reached = n > 0 and not (self.last_t + dt < hi - 1e-9 or self.first_t > lo + 1e-9)
+        if not reached or sums.ticks == 0:
+            out.update(xy_ise=None, xy_ise_ref=None, z_err=None, delta_rms_err=None, delta_rms=None)
+        else:
+            out["xy_ise"] = _float(math.fsum(sums.ise) * dt)
+            out["xy_ise_ref"] = _float(math.fsum(sums.ise_ref) * dt) if self._has_ref else None
+            out["z_err"] = _float(sums.mean(sums.z_err))
+            if self.uses_nn:
+                out["delta_rms_err"] = _float(math.sqrt(sums.mean(sums.delta_err)))
+                out["delta_rms"] = _float(math.sqrt(sums.mean(sums.delta)))
+            else:
+                out["delta_rms_err"] = out["delta_rms"] = None
+        for key, (a, b) in Z_WINDOWS.items():
+            z = self._windows[key]
+            covered = n > 0 and not (self.last_t + dt < b - 1e-9 or self.first_t > a + 1e-9)
+            out[key] = _float(z.mean(z.z_err)) if covered and z.ticks else None
+        if n:
+            out["max_tilt_deg"] = _float(np.degrees(np.arccos(np.array([self._min_cos_tilt])))[0])
+            out["max_thrust_to_weight"] = _float(self._max_thrust_to_weight)
+            out["min_z"] = _float(self._min_z)
+            out["below_ground_t"] = self._below_ground_t
+        else:
+            out["max_tilt_deg"] = out["max_thrust_to_weight"] = out["min_z"] = out["below_ground_t"] = None
+        return out
+
+
+def _finite_extreme(reduce, values: np.ndarray) -> list[float]:
+    """[reduce(values)] ignoring NaN, or [] when every value is NaN."""
+    return [] if np.all(np.isnan(values)) else [float(reduce(values))]
+
+
 def compute_metrics(series: TimeSeries, dt: float, uses_nn: bool, gravity: float = 9.81,
                     window: tuple[float, float] | None = None) -> dict[str, Any]:
     """The metrics of metrics.json (docs/analysis.md) from a series with tick period ``dt`` [s]. The tracking metrics
@@ -134,54 +287,31 @@ def compute_metrics(series: TimeSeries, dt: float, uses_nn: bool, gravity: float
     user's); z_err_30_35 / z_err_60_65 are the article's windows, None when the run did not reach
     one. min_z [m] and below_ground_t [s] (ours): the lowest Z flown, and when Z first went below
     0 (None: never); all of the true state (series.state_true). Run identity (status, modes, wall
-    time) is added by the caller."""
-    t, st, ref = series.t, series.state_true, series.reference  # errors of the true vehicle
-    out: dict[str, Any] = {"duration_s": float(len(t) * dt), "ticks": int(len(t))}
-    (lo, hi), origin = metrics_window(t, dt, window)
-    out.update(window_s=[lo, hi], window_origin=origin)
-    xy = _window(t, lo, hi, dt)
-    if xy is None or not np.any(xy):
-        out.update(xy_ise=None, xy_ise_ref=None, z_err=None, delta_rms_err=None, delta_rms=None)
-    else:
-        e = st[xy, S.X:S.Y + 1] - ref[xy, 0:2]
-        out["xy_ise"] = _float(np.sum(e * e) * dt)
-        has_ref = bool(np.any(series.x_ref))
-        e_ref = st[xy][:, [S.X, S.Y]] - series.x_ref[xy][:, [0, 2]]
-        out["xy_ise_ref"] = _float(np.sum(e_ref * e_ref) * dt) if has_ref else None
-        out["z_err"] = _float(np.mean(ref[xy, 2] - st[xy, S.Z]))
-        ideal = series.delta_ideal[xy]
-        if uses_nn:
-            err = series.delta_hat[xy] - ideal
-            out["delta_rms_err"] = _float(math.sqrt(np.mean(np.sum(err * err, axis=1))))
-            out["delta_rms"] = _float(math.sqrt(np.mean(np.sum(ideal * ideal, axis=1))))
-        else:
-            out["delta_rms_err"] = out["delta_rms"] = None
-    for key, (a, b) in Z_WINDOWS.items():
-        m = _window(t, a, b, dt)
-        out[key] = None if m is None else _float(np.mean(ref[m, 2] - st[m, S.Z]))
-    if len(t):
-        cos_tilt = np.clip(np.cos(st[:, S.ROLL]) * np.cos(st[:, S.PITCH]), -1.0, 1.0)
-        out["max_tilt_deg"] = _float(np.degrees(np.nanmax(np.arccos(cos_tilt))))
-        weight = series.mass * gravity
-        out["max_thrust_to_weight"] = _float(np.nanmax(series.rotor_thrusts.sum(axis=1) / weight))
-        out["min_z"] = _float(np.nanmin(st[:, S.Z]))
-        below = np.flatnonzero(st[:, S.Z] < 0.0)
-        out["below_ground_t"] = float(t[below[0]]) if below.size else None
-    else:
-        out["max_tilt_deg"] = out["max_thrust_to_weight"] = out["min_z"] = out["below_ground_t"] = None
-    return out
+    time) is added by the caller. The sums are those of :class:`MetricsAccumulator`."""
+    metrics = MetricsAccumulator(dt, uses_nn, gravity, window)
+    metrics.add(series)
+    return metrics.result()
 
 
 def run_metrics(series: TimeSeries, cfg: "RunConfig", status: str, reason: str, wall_s: float,
                 window: tuple[float, float] | None = None) -> dict[str, Any]:
     """metrics.json of one run: identity, status and :func:`compute_metrics` (offline and graph alike)."""
-    pos = cfg.position_controller
-    dt = 1.0 / cfg.rates.attitude_rate
-    sim_time = len(series.t) * dt
-    return {"scenario": cfg.simulator.scenario_name, "position_mode": pos.mode,
+    metrics = run_accumulator(cfg, window)
+    metrics.add(series)
+    return run_record(metrics.result(), cfg, status, reason, wall_s)
+
+
+def run_accumulator(cfg: "RunConfig", window: tuple[float, float] | None = None) -> MetricsAccumulator:
+    """The accumulator of a run's metrics, to feed its series piece by piece."""
+    return MetricsAccumulator(1.0 / cfg.rates.attitude_rate, POSITION_CONTROLLERS[cfg.position_controller.mode].uses_nn,
+                              cfg.simulator.vehicle.gravity, window)
+
+
+def run_record(measured: dict[str, Any], cfg: "RunConfig", status: str, reason: str, wall_s: float) -> dict[str, Any]:
+    """metrics.json of one run from its measured metrics (MetricsAccumulator.result)."""
+    return {"scenario": cfg.simulator.scenario_name, "position_mode": cfg.position_controller.mode,
             "attitude_mode": cfg.attitude_controller.mode,
             "config": cfg.source, "status": status, "reason": reason,
             "parameter_changes": [f"{c.time} {c.node}.{c.name}={c.value!r}" for c in cfg.schedule],
-            **compute_metrics(series, dt, POSITION_CONTROLLERS[pos.mode].uses_nn, cfg.simulator.vehicle.gravity,
-                              window),
-            "wall_s": float(wall_s), "rtf": float(sim_time / wall_s) if wall_s > 0 else None}
+            **measured, "wall_s": float(wall_s),
+            "rtf": float(measured["duration_s"] / wall_s) if wall_s > 0 else None}

@@ -48,7 +48,7 @@ _LOG_FIELDS = ("t", "state", "reference", "u", "delta_hat", "x_ref", "nn_norms",
                "attitude_cmd", "rotor_speeds", "rotor_thrusts", "accel_true", "mass", "inertia",
                "attitude_torque", "attitude_x_ref", "attitude_delta_hat", "state_true", "wind", "disturbance")
 _SIGNATURE = types.UniTuple(types.int64, 2)(
-    types.int64, types.int64, types.int64, types.float64,  # k0, k1, decimation, dt
+    types.int64, types.int64, types.int64, types.int64, types.float64,  # k0, k1, log row of k0, decimation, dt
     _TRAJECTORY, F64,  # trajectory kernel, coefficients
     _CONTROLLER, F64, LAYOUT,  # position controller kernel, workspace
     F64,  # flatness coefficients
@@ -59,12 +59,12 @@ _SIGNATURE = types.UniTuple(types.int64, 2)(
 
 
 @njit(_SIGNATURE, cache=True, nogil=True)
-def lockstep(k0, k1, decimation, dt, trajectory, traj_c, position, pos_buf, pos_lay, conv_c,
+def lockstep(k0, k1, row0, decimation, dt, trajectory, traj_c, position, pos_buf, pos_lay, conv_c,
              attitude, att_buf, att_lay, mix_inv, mix_c, wrench, thrusts, speeds, odom, sim_state,
              sim_model, work, method, substeps, scratch, sim_out, ref, command, log):
     """Ticks k0 .. k1 - 1 (or until divergence); returns (next tick, plant_tick's cause).
 
-    log: 2-D views, one row per tick, in the order of _LOG_FIELDS."""
+    log: 2-D views in the order of _LOG_FIELDS, one row per tick: tick k in row k - k0 + row0."""
     (l_t, l_state, l_ref, l_u, l_delta, l_xref, l_norms, l_theta, l_cmd, l_speeds, l_thrusts,
      l_accel, l_mass, l_inertia, l_att_torque, l_att_xref, l_att_delta, l_true, l_wind, l_dist) = log
     u, torque = view1(pos_buf, pos_lay, OUT), view1(att_buf, att_lay, OUT)
@@ -72,9 +72,10 @@ def lockstep(k0, k1, decimation, dt, trajectory, traj_c, position, pos_buf, pos_
     body = work[WORK_BODY]  # the true plant of the tick plant_tick integrates
     for k in range(k0, k1):
         t = k * dt
-        l_t[k, 0] = t
-        l_state[k, :] = odom  # the odometry of x_k, before the step
-        l_true[k, :] = sim_out[OUT_TRUE]
+        r = k - k0 + row0
+        l_t[r, 0] = t
+        l_state[r, :] = odom  # the odometry of x_k, before the step
+        l_true[r, :] = sim_out[OUT_TRUE]
         if k % decimation == 0:
             trajectory(t, traj_c, ref)
             ref[S.REF_YAW] = yaw_through_quaternion(ref[S.REF_YAW])
@@ -83,23 +84,23 @@ def lockstep(k0, k1, decimation, dt, trajectory, traj_c, position, pos_buf, pos_
         attitude(odom, command, att_buf, att_lay)
         motor_command(command[S.ATT_THRUST], torque, mix_inv, mix_c, wrench, thrusts, speeds)
         cause = plant_tick(k, speeds, sim_state, sim_model, work, method, substeps, scratch, sim_out)
-        l_ref[k, :] = ref
-        l_u[k, :] = u
-        l_delta[k, :] = view1(pos_buf, pos_lay, DELTA)
-        l_xref[k, :] = view1(pos_buf, pos_lay, X_REF)
-        l_norms[k, :] = view1(pos_buf, pos_lay, NORMS)
-        l_theta[k, :] = theta
-        l_cmd[k, :] = command
-        l_speeds[k, :] = speeds
-        l_thrusts[k, :] = thrusts
-        l_accel[k, :] = sim_out[OUT_ACCEL]
-        l_mass[k, 0] = body[SCHEDULE_MASS]
-        l_inertia[k, :] = body[SCHEDULE_INERTIA]
-        l_wind[k, :] = sim_out[OUT_WIND]
-        l_dist[k, :] = sim_out[OUT_DISTURBANCE]
-        l_att_torque[k, :] = torque
-        l_att_xref[k, :] = view1(att_buf, att_lay, X_REF)
-        l_att_delta[k, :] = view1(att_buf, att_lay, DELTA)
+        l_ref[r, :] = ref
+        l_u[r, :] = u
+        l_delta[r, :] = view1(pos_buf, pos_lay, DELTA)
+        l_xref[r, :] = view1(pos_buf, pos_lay, X_REF)
+        l_norms[r, :] = view1(pos_buf, pos_lay, NORMS)
+        l_theta[r, :] = theta
+        l_cmd[r, :] = command
+        l_speeds[r, :] = speeds
+        l_thrusts[r, :] = thrusts
+        l_accel[r, :] = sim_out[OUT_ACCEL]
+        l_mass[r, 0] = body[SCHEDULE_MASS]
+        l_inertia[r, :] = body[SCHEDULE_INERTIA]
+        l_wind[r, :] = sim_out[OUT_WIND]
+        l_dist[r, :] = sim_out[OUT_DISTURBANCE]
+        l_att_torque[r, :] = torque
+        l_att_xref[r, :] = view1(att_buf, att_lay, X_REF)
+        l_att_delta[r, :] = view1(att_buf, att_lay, DELTA)
         if cause != FINE:
             return k + 1, cause
     return k1, FINE
@@ -110,7 +111,7 @@ PYTHON_LOOP = lockstep.py_func  # the loop above as Python, for steps numba cann
 
 @dataclass
 class RunResult:
-    series: TimeSeries  # the ticks actually run
+    series: TimeSeries | None  # the ticks actually run (None: they went to ``into``)
     status: str  # done | diverged | crashed (quad_sim.simulator.Simulator.advanced)
     reason: str
     wall_s: float  # wall time of the simulation loop after its first tick [s]
@@ -141,13 +142,16 @@ class ClosedLoop:
                                   change.node)
         retune(controller, params)
 
-    def run(self, progress: ProgressCallback | None = None, chunk: int = 1000) -> RunResult:
-        """Run to the end (or divergence) and return the recorded series."""
+    def run(self, progress: ProgressCallback | None = None, chunk: int = 1000,
+            into: Callable[[TimeSeries], None] | None = None) -> RunResult:
+        """Run to the end (or divergence) and return the recorded series; with ``into``, hand it
+        the series ``chunk`` ticks at a time instead, so no more than a chunk is ever held."""
         sim, traj, pos, att, mixer = (self.simulator, self.trajectory, self.position,
                                       self.attitude, self.mixer)
         n = sim.n_ticks
-        series = TimeSeries.allocate(n, pos.ws["theta"].size)
-        log = tuple(getattr(series, name).reshape(n, -1) for name in _LOG_FIELDS)
+        rows = n if into is None else min(n, chunk)
+        series = TimeSeries.allocate(rows, pos.ws["theta"].size)
+        log = tuple(getattr(series, name).reshape(rows, -1) for name in _LOG_FIELDS)
         ref, command = np.zeros(S.REF_SIZE), np.zeros(S.ATT_SIZE)
         args = (self.cfg.decimation, sim.tick_dt, traj.kernel, traj.coefficients,
                 pos.kernel, pos.ws.buf, pos.ws.layout, self.converter.coefficients,
@@ -158,18 +162,26 @@ class ClosedLoop:
         due: dict[int, list[ScheduledChange]] = {}
         for change in self.cfg.schedule:
             due.setdefault(change.tick(sim.tick_dt), []).append(change)
-        k, cause = 0, FINE
+        k, cause, filled = 0, FINE, 0  # filled: rows of the series not handed over yet
         loop = PYTHON_LOOP if self.python_steps else lockstep
         start = first = time.perf_counter()
         while k < n and cause == FINE:
             for change in due.pop(k, []):
                 self.apply(change)
             end = min([1 if k == 0 else min(n, k + chunk)] + [j for j in due if j > k])
-            k, cause = loop(k, end, *args)
+            if into is not None and filled + end - k > rows:  # no room for these ticks: hand the rows over
+                into(series.rows(0, filled))
+                filled = 0
+            k0 = k
+            k, cause = loop(k, end, k if into is None else filled, *args)
+            filled += k - k0
             if k == 1:  # tick 0 alone: it pays numba's start-up (cache loading)
                 first = time.perf_counter()
             if progress is not None:
                 progress(k, n, time.perf_counter() - first)
         end = time.perf_counter()
+        if into is not None and filled:
+            into(series.rows(0, filled))
         sim.advanced(k, cause)
-        return RunResult(series.truncated(k), sim.status, sim.reason, end - first, first - start)
+        kept = series.truncated(k) if into is None else None
+        return RunResult(kept, sim.status, sim.reason, end - first, first - start)

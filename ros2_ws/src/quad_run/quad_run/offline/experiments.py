@@ -12,7 +12,8 @@ from typing import TYPE_CHECKING
 
 import yaml
 
-from quad_run.analysis.metrics import run_metrics
+from quad_run.analysis.metrics import TimeSeries, run_accumulator, run_record
+from quad_run.analysis.series_file import SeriesWriter
 from quad_run.run_config import OFFLINE_PARAMS, RunConfig, params_tree
 
 if TYPE_CHECKING:
@@ -30,6 +31,7 @@ EXPERIMENTS: dict[str, list[str]] = {
 }
 
 
+SERIES_CHUNK = 10_000  # ticks of the series held at a time
 _SAID: set[str] = set()
 
 
@@ -41,18 +43,30 @@ def _say_once(line: str) -> None:
 
 
 def run_offline(cfg: RunConfig, out: Path | None, progress: ProgressCallback | None = None) -> dict:
-    """Run ``cfg`` through the closed loop; write out/series.npz and out/metrics.json (if ``out``)."""
+    """Run ``cfg`` through the closed loop; write out/series.npz and out/metrics.json (if ``out``).
+    The series streams into the metrics and the file as it is flown: memory does not grow with the
+    run's length."""
     from quad_run.offline.closed_loop import ClosedLoop  # its kernels compile on import: after the checks
     loop = ClosedLoop(cfg)
     for role in loop.python_steps:
         _say_once(f"the {role}'s step is not compiled (numba): the offline runner flies it as Python, "
                   "slower, with the same numbers")
-    result = loop.run(progress)
-    metrics = run_metrics(result.series, cfg, result.status, result.reason, result.wall_s)
+    measured = run_accumulator(cfg)
+    writer = SeriesWriter(out / "series.npz") if out is not None else None
+
+    def into(piece: TimeSeries) -> None:
+        measured.add(piece)
+        if writer is not None:
+            writer.add(piece)
+
+    try:
+        result = loop.run(progress, chunk=SERIES_CHUNK, into=into)
+    finally:
+        if writer is not None:
+            writer.close()
+    metrics = run_record(measured.result(), cfg, result.status, result.reason, result.wall_s)
     metrics["startup_s"] = result.startup_s
     if out is not None:
-        out.mkdir(parents=True, exist_ok=True)
-        result.series.save(out / "series.npz")
         (out / OFFLINE_PARAMS).write_text("# written by scripts/simulate.py: every parameter of this run\n"
                                           + yaml.safe_dump(params_tree(cfg), sort_keys=False))
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
