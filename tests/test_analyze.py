@@ -18,10 +18,10 @@ import pytest
 import yaml
 
 from conftest import CONFIG, PYTHON, ROOT
-from quad_msgs_py.topics import ACCEL_CMD, ACCEL_TRUE, ODOM, SIM_PARAMS
+from quad_msgs_py.topics import ACCEL_CMD, ACCEL_TRUE, ODOM
 from quad_msgs_py.parameters import ConfigError, ParameterError
 from quad_run.analysis import metrics as M
-from quad_run.analysis.bag_series import (PER_POSITION_TICK, PER_TICK, by_tick, complete_ticks, read_recorded_run,
+from quad_run.analysis.bag_series import (PER_POSITION_TICK, PER_TICK, PendingTopic, complete_ticks, read_recorded_run,
                                   recorded_metrics, series_from_bag)
 from quad_run.offline.closed_loop import ClosedLoop
 from quad_run.offline.experiments import EXPERIMENTS
@@ -112,19 +112,20 @@ def test_mass_schedule_figures_and_report(compared):
     assert "true mass 0.0756 -> 0.063 kg at t = 35 s" in report
 
 
-def test_position_rate_topics_are_held_between_their_ticks_and_a_cut_ends_the_series():
-    ticks = np.array([0, 2, 4])
-    values = np.array([[1.0], [2.0], [3.0]])
-    assert by_tick(ticks, values, 6, hold=True)[:, 0].tolist() == [1, 1, 2, 2, 3, 3]
-    assert by_tick(ticks, values, 6, hold=False)[:, 0].tolist() == [1, 0, 2, 0, 3, 0]
-    assert by_tick(ticks, values, 3, hold=True)[:, 0].tolist() == [1, 1, 2]  # beyond n: left out
-    every = np.arange(10)
-    full = {t.name: every for t in PER_TICK} | {t.name: every[::2] for t in PER_POSITION_TICK}
-    full[SIM_PARAMS.name] = np.array([0])
-    assert complete_ticks(full, 2) == 10
-    assert complete_ticks(full | {ACCEL_TRUE.name: every[:7]}, 2) == 7  # a per-tick topic cut at 7
-    assert complete_ticks(full | {ACCEL_CMD.name: np.array([0, 2])}, 2) == 4  # last held value covers 2, 3
-    assert complete_ticks(full | {SIM_PARAMS.name: np.array([], dtype=int)}, 2) == 0
+def test_position_rate_topics_are_held_between_their_ticks_across_pieces_and_a_cut_ends_the_series():
+    def topic(hold: bool) -> PendingTopic:
+        pending = PendingTopic(hold, 1)
+        pending.add(np.array([0, 2, 4]), np.array([[1.0], [2.0], [3.0]]), 2)
+        return pending
+    held = topic(True)
+    assert held.rows(0, 3)[:, 0].tolist() == [1, 1, 2] and held.rows(3, 6)[:, 0].tolist() == [2, 3, 3]
+    assert topic(False).rows(0, 6)[:, 0].tolist() == [1, 0, 2, 0, 3, 0]
+    assert topic(True).end == 6  # the last message, tick 4, holds for ticks 4 and 5
+    full = {t.name: 10 for t in (*PER_TICK, *PER_POSITION_TICK)}
+    assert complete_ticks(full, True) == 10
+    assert complete_ticks(full | {ACCEL_TRUE.name: 7}, True) == 7  # a per-tick topic cut at 7
+    assert complete_ticks(full | {ACCEL_CMD.name: 4}, True) == 4  # its last message at tick 2 covers 2, 3
+    assert complete_ticks(full, False) == 0  # no /quad/sim/params
 
 
 def test_mass_changes_find_steps_and_ramps():

@@ -12,6 +12,7 @@ copy per topic, with no Python step per message.
 from __future__ import annotations
 
 import fcntl
+import mmap
 import struct
 import zlib
 from dataclasses import dataclass
@@ -140,6 +141,13 @@ class _Truncated(Exception):
         self.pos, self.why = pos, why
 
 
+def _mapped(path: Path) -> mmap.mmap | bytes:
+    """The file's bytes, mapped rather than read: the pages a reader touches come from the page
+    cache, so a bag larger than memory can be read (an empty file maps as b"")."""
+    with open(path, "rb") as f:
+        return mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ) if f.seek(0, 2) else b""
+
+
 def _find_mcap(path: Path) -> Path:
     if not path.exists():
         raise BagError(f"bag not found: {path}")
@@ -188,10 +196,10 @@ class BagReader:
         self.mcap_path = _find_mcap(given)
         self.path = self.mcap_path.parent
         try:
-            self._data = self.mcap_path.read_bytes()
+            self._data = _mapped(self.mcap_path)
         except OSError as exc:
             raise BagError(f"cannot read {self.mcap_path}: {exc.strerror}") from None
-        if not self._data.startswith(MAGIC):
+        if self._data[:len(MAGIC)] != MAGIC:
             raise BagError(f"{self.mcap_path} is not an MCAP file (no MCAP magic at the start)")
         self.schemas: dict[int, Schema] = {}
         self.channels: dict[int, Channel] = {}
@@ -252,7 +260,9 @@ class BagReader:
         (per-message decoding costs 40-120 us in Python; a fixed-layout topic needs none). Every
         message of the topic must have the same size."""
         index = self._messages_of([topic])
-        chosen = self._selection(index, [topic])
+        return self._stack(index, self._selection(index, [topic]), topic)
+
+    def _stack(self, index: _Index, chosen: np.ndarray, topic: str) -> Stacked:
         lengths = index.length[chosen]
         if lengths.size and lengths.min() != lengths.max():
             raise BagError(f"{self.path}: messages of {topic} differ in size ({lengths.min()}-{lengths.max()} bytes)")
@@ -263,6 +273,30 @@ class BagReader:
             if hi > lo:
                 _copy_rows(index.blocks[int(blocks[lo])], starts[lo:hi], data[lo:hi])
         return Stacked(index.log_time[chosen], index.publish_time[chosen], data)
+
+    def stacked_blocks(self, topics: Iterable[str]) -> Iterator[dict[str, Stacked]]:
+        """The messages of ``topics`` as :meth:`stacked` gives them, one run of records (a chunk)
+        at a time, in file order: memory for one chunk, whatever the bag's size. A bag without a
+        summary (cut short) is read from its index, as far as it is intact."""
+        topics = list(topics)
+        self.require(*topics)
+        if self._index is not None or not self._complete:
+            whole = self._messages_of(topics)
+            yield {t: self._stack(whole, self._selection(whole, [t]), t) for t in topics}
+            return
+        for run in self._record_blocks():
+            index, damage = self._index_of([run])
+            if damage is not None:
+                raise BagError(f"{self.mcap_path} is damaged: {damage.why}")
+            yield {t: self._stack(index, self._selection(index, [t]), t) for t in topics}
+            self._forget(run[0])
+
+    def _forget(self, upto: int) -> None:
+        """Give back the mapped pages before byte ``upto`` (read already): the page cache keeps
+        them, the process's memory does not."""
+        length = upto // mmap.PAGESIZE * mmap.PAGESIZE
+        if isinstance(self._data, mmap.mmap) and length:
+            self._data.madvise(mmap.MADV_DONTNEED, 0, length)
 
     def _messages_of(self, topics: Iterable[str] | None) -> _Index:
         """The message index (built on first use); BagError for a topic the bag lacks or a damaged
@@ -333,7 +367,7 @@ class BagReader:
         """Use the summary of a complete file; False when there is none (cut short, or no summary)."""
         data = self._data
         self._header()
-        if len(data) < 2 * len(MAGIC) + _FOOTER_SIZE or not data.endswith(MAGIC):
+        if len(data) < 2 * len(MAGIC) + _FOOTER_SIZE or data[len(data) - len(MAGIC):] != MAGIC:
             return False
         footer_at = len(data) - len(MAGIC) - _FOOTER_SIZE
         opcode, _ = _RECORD.unpack_from(data, footer_at)
@@ -387,12 +421,17 @@ class BagReader:
         """Index the Message records from ``pos`` (default: the first data record) up to the first
         incomplete or damaged record, which is returned too (None if there is none). ``learn``: take
         schemas, channels and metadata on the way (a file without a usable summary)."""
+        return self._index_of(self._record_blocks(pos, learn), learn)
+
+    def _index_of(self, runs: Iterable[tuple[int, Any]], learn: bool = False) -> tuple[_Index, _Truncated | None]:
+        """The index of the Message records of ``runs`` ((file offset, records) pairs), up to the
+        first incomplete or damaged record (returned too, or None)."""
         blocks: list[np.ndarray] = []
         parts: list[tuple[np.ndarray, ...]] = []
         scratch = [np.empty(0, dtype=np.int64) for _ in range(6)]
         damage = None
         try:
-            for at, records in self._record_blocks(pos, learn):
+            for at, records in runs:
                 buf = np.frombuffer(records, dtype=np.uint8)
                 if scratch[0].size < buf.size // 9 + 1:
                     scratch = [np.empty(buf.size // 9 + 1, dtype=np.int64) for _ in range(6)]

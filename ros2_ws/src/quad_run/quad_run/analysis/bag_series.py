@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 import yaml
@@ -42,34 +42,14 @@ SCENARIO_TOPICS = (ODOM_TRUE, WIND, DISTURBANCE)
 """Per tick when the scenario disturbs the plant; without them the true state is the measured one
 and wind and disturbance are zero (the simulator publishes them only then)."""
 LAUNCHER_PARAMS = "params.yaml"  # written by scripts/launch.py next to the bag directory
+# Ticks a streamed series stays behind the ticks every topic reached: a message is written to the
+# bag as it arrives, and the lockstep keeps each tick's messages within its flow-control window
+# (250 ticks) of the ticks after it, so a message this far behind is never still to come.
+HOLD_BACK = 10_000
 
 
 def _ticks(rows: np.ndarray, tick_ns: float) -> np.ndarray:
     return np.rint(codecs.stamp_rows(rows) / tick_ns).astype(np.int64)
-
-
-def by_tick(ticks: np.ndarray, values: np.ndarray, n: int, hold: bool) -> np.ndarray:
-    """values (m, w) of messages stamped at ``ticks`` -> (n, w), one row per tick (held if ``hold``)."""
-    keep = (ticks >= 0) & (ticks < n)
-    out = np.zeros((n, values.shape[1]))
-    out[ticks[keep]] = values[keep]
-    if hold:
-        have = np.zeros(n, dtype=bool)
-        have[ticks[keep]] = True
-        last = np.maximum.accumulate(np.where(have, np.arange(n), 0))
-        out = out[last]
-    return out
-
-
-def complete_ticks(ticks: Mapping[str, np.ndarray], decimation: int) -> int:
-    """Ticks 0 .. n-1 for which every topic of the series has its message: all of them in a complete
-    bag; in a truncated one the ticks before the first topic ends."""
-    def counted(t: Topic) -> bool:  # a telemetry topic without any message was not published (TELEMETRY)
-        return bool(ticks[t.name].size) or t not in TELEMETRY
-    ends = [int(ticks[t.name].max()) + 1 if ticks[t.name].size else 0 for t in PER_TICK if counted(t)]
-    ends += [int(ticks[t.name].max()) + decimation if ticks[t.name].size else 0
-             for t in PER_POSITION_TICK if counted(t)]
-    return max(0, min(ends)) if ticks[SIM_PARAMS.name].size else 0
 
 
 def changes_from_bag(bag: Path | BagReader) -> list[ScheduledChange]:
@@ -86,55 +66,148 @@ def changes_from_bag(bag: Path | BagReader) -> list[ScheduledChange]:
 def series_from_bag(bag: Path | BagReader, run: RunConfig) -> TimeSeries:
     """The TimeSeries of a recorded run (ticks: as many as every topic reached). BagError naming
     the first topic of SERIES_TOPICS the bag lacks."""
+    pieces: list[TimeSeries] = []
+    stream_series(bag, run, lambda piece: pieces.append(piece.copy()))
+    return TimeSeries.concatenate(pieces) if pieces else TimeSeries.allocate(0, 0)
+
+
+def complete_ticks(ends: dict[str, int], has_params: bool) -> int:
+    """Ticks 0 .. n-1 for which every topic of the series has its message (``ends``: the ticks each
+    covers, its last message's tick + 1, or + decimation for a position-rate topic): all of them in
+    a complete bag; in a truncated one the ticks before the first topic ends. 0 without
+    /quad/sim/params (``has_params``)."""
+    return max(0, min(ends.values(), default=0)) if has_params else 0
+
+
+class PendingTopic:
+    """One topic's decoded messages not yet turned into rows of the series: their ticks and values."""
+
+    def __init__(self, hold: bool, width: int) -> None:
+        self.hold = hold
+        self.ticks = np.zeros(0, dtype=np.int64)
+        self.values = np.zeros((0, width))
+        self.last = np.zeros(width)  # a held topic's value before the pending messages
+        self.end = 0  # ticks covered so far (complete_ticks' rule)
+
+    def add(self, ticks: np.ndarray, values: np.ndarray, reach: int) -> None:
+        if ticks.size:
+            self.ticks = np.concatenate([self.ticks, ticks])
+            self.values = np.concatenate([self.values, values])
+            self.end = max(self.end, int(ticks.max()) + reach)
+
+    def rows(self, start: int, stop: int) -> np.ndarray:
+        """Ticks start .. stop - 1 (by_tick of the messages so far), then forget those messages."""
+        keep = (self.ticks >= start) & (self.ticks < stop)
+        out = np.zeros((stop - start, self.values.shape[1]))
+        out[self.ticks[keep] - start] = self.values[keep]
+        if self.hold:
+            have = np.zeros(stop - start, dtype=bool)
+            have[self.ticks[keep] - start] = True
+            out = np.vstack([self.last, out])[np.maximum.accumulate(np.where(have, np.arange(1, stop - start + 1), 0))]
+            self.last = out[-1].copy() if len(out) else self.last
+        later = self.ticks >= stop
+        self.ticks, self.values = self.ticks[later], self.values[later]
+        return out
+
+
+def stream_series(bag: Path | BagReader, run: RunConfig, into) -> int:
+    """The TimeSeries of a recorded run handed to ``into`` in pieces, one chunk of the bag at a
+    time (memory for a chunk, whatever the run's length); returns its ticks (as many as every topic
+    reached). BagError naming the first topic of SERIES_TOPICS the bag lacks."""
     reader = bag if isinstance(bag, BagReader) else BagReader(bag)
     reader.require(*(t.name for t in SERIES_TOPICS))
-    rows = {t.name: reader.stacked(t.name).data for t in SERIES_TOPICS}
+    counts = reader.counts()
     tick_ns = codecs.NS_PER_S / run.rates.attitude_rate
-    ticks = {name: _ticks(r, tick_ns) for name, r in rows.items()}
-    step = float(np.median(np.diff(codecs.stamp_rows(rows[ODOM.name])))) if len(rows[ODOM.name]) > 1 else tick_ns
-    if abs(step - tick_ns) > 0.01 * tick_ns:  # a lost message leaves the median alone (it shows in the counts)
-        raise BagError(f"{reader.path}: /quad/odom is not stamped every 1/attitude_rate = {tick_ns / 1e6:g} ms "
-                       f"(median step {step / 1e6:g} ms): the bag was not recorded with this config's attitude_rate")
-    n = complete_ticks(ticks, run.decimation)
-    telemetry = rows[MRAC_TELEMETRY.name]
-    names = codecs.decode_joint_state(bytes(telemetry[0]))[0] if len(telemetry) else ()
-    theta_size = codecs.position_telemetry_theta_size(len(names)) if len(telemetry) else 0
-    series = TimeSeries.allocate(n, theta_size)
-    series.t[:] = np.arange(n) * (1.0 / run.rates.attitude_rate)
+    dt, decimation = 1.0 / run.rates.attitude_rate, run.decimation
+    first = next((b[MRAC_TELEMETRY.name].data[0] for b in reader.stacked_blocks([MRAC_TELEMETRY.name])
+                  if len(b[MRAC_TELEMETRY.name].data)), None)
+    names = codecs.decode_joint_state(bytes(first))[0] if first is not None else ()
+    theta_size = codecs.position_telemetry_theta_size(len(names)) if first is not None else 0
+    tel_names, tel_fields = codecs.position_telemetry_joints(theta_size)
 
-    def put(topic: Topic, values: np.ndarray, hold: bool) -> np.ndarray:
-        return by_tick(ticks[topic.name], values, n, hold)
+    def joints(topic: Topic, joint_names, field_name: str = "position", fields=("position",)):
+        return lambda rows: codecs.joint_state_rows(rows, topic.name, joint_names, field_name, fields)
 
-    def joints(topic: Topic, names: tuple[str, ...], field_name: str = "position",
-               fields: tuple[str, ...] = ("position",)) -> np.ndarray:
-        return codecs.joint_state_rows(rows[topic.name], topic.name, names, field_name, fields)
+    decoders = {  # topic -> (held, decode rows -> values)
+        ODOM.name: (False, codecs.odometry_rows),
+        REFERENCE.name: (True, codecs.reference_rows),
+        ACCEL_CMD.name: (True, lambda r: codecs.vector_rows(r, accel=True)),
+        DELTA_HAT.name: (True, lambda r: codecs.vector_rows(r, accel=False)),
+        MRAC_TELEMETRY.name: (True, joints(MRAC_TELEMETRY, tel_names)),
+        ATTITUDE_CMD.name: (True, joints(ATTITUDE_CMD, codecs.ATTITUDE_CMD_NAMES)),
+        MOTOR_CMD.name: (False, lambda r: np.hstack([joints(MOTOR_CMD, codecs.ROTOR_NAMES, f, ("velocity", "effort"))(r)
+                                                     for f in ("velocity", "effort")])),
+        ACCEL_TRUE.name: (False, lambda r: codecs.vector_rows(r, accel=True)),
+        ATTITUDE_TELEMETRY.name: (False, joints(ATTITUDE_TELEMETRY, codecs.ATTITUDE_TELEMETRY_NAMES)),
+        SIM_PARAMS.name: (True, joints(SIM_PARAMS, codecs.SIM_PARAMS_NAMES)),
+        ODOM_TRUE.name: (False, lambda r: codecs.odometry_rows(r, ODOM_TRUE.name)),
+        WIND.name: (False, lambda r: codecs.vector_rows(r, accel=False)),
+        DISTURBANCE.name: (False, codecs.wrench_rows),
+    }
+    scenario = [t.name for t in SCENARIO_TOPICS if counts.get(t.name, 0)]
+    names_read = [t.name for t in SERIES_TOPICS] + scenario
+    pending: dict[str, PendingTopic] = {}
+    # a telemetry topic without any message was not published (TELEMETRY): it limits nothing
+    limiting = [t.name for t in (*PER_TICK, *PER_POSITION_TICK) if counts.get(t.name, 0) or t not in TELEMETRY]
+    reach = {t.name: 1 for t in PER_TICK} | {t.name: decimation for t in PER_POSITION_TICK}
+    ends = [*limiting, *scenario]
+    done, checked = 0, False
+    for block in reader.stacked_blocks(names_read):
+        for name in names_read:
+            rows = block[name].data
+            if not len(rows):
+                continue
+            if name == ODOM.name and not checked and len(rows) > 1:
+                step = float(np.median(np.diff(codecs.stamp_rows(rows))))
+                if abs(step - tick_ns) > 0.01 * tick_ns:  # a lost message leaves the median alone
+                    raise BagError(f"{reader.path}: /quad/odom is not stamped every 1/attitude_rate = "
+                                   f"{tick_ns / 1e6:g} ms (median step {step / 1e6:g} ms): the bag was not "
+                                   "recorded with this config's attitude_rate")
+                checked = True
+            held, decode = decoders[name]
+            values = decode(rows)
+            topic = pending.setdefault(name, PendingTopic(held, values.shape[1]))
+            topic.add(_ticks(rows, tick_ns), values, reach.get(name, 1))
+        ready = min((pending[name].end if name in pending else 0) for name in ends) - HOLD_BACK
+        if ready > done and SIM_PARAMS.name in pending:
+            into(_piece(pending, done, ready, dt, theta_size, tel_fields, scenario))
+            done = ready
+    n = complete_ticks({name: pending[name].end if name in pending else 0 for name in limiting},
+                       SIM_PARAMS.name in pending)
+    if n > done:
+        into(_piece(pending, done, n, dt, theta_size, tel_fields, scenario))
+    return max(n, done)
 
-    series.state[:] = put(ODOM, codecs.odometry_rows(rows[ODOM.name]), False)
-    series.reference[:] = put(REFERENCE, codecs.reference_rows(rows[REFERENCE.name]), True)
-    series.u[:] = put(ACCEL_CMD, codecs.vector_rows(rows[ACCEL_CMD.name], accel=True), True)
-    series.delta_hat[:] = put(DELTA_HAT, codecs.vector_rows(rows[DELTA_HAT.name], accel=False), True)
-    names, fields = codecs.position_telemetry_joints(theta_size)
-    tel = put(MRAC_TELEMETRY, joints(MRAC_TELEMETRY, names), True)
-    series.x_ref[:], series.nn_norms[:], series.theta[:] = (tel[:, fields[f]] for f in ("x_ref", "norms", "theta"))
-    series.attitude_cmd[:] = put(ATTITUDE_CMD, joints(ATTITUDE_CMD, codecs.ATTITUDE_CMD_NAMES), True)
-    for field_name, target in (("velocity", series.rotor_speeds), ("effort", series.rotor_thrusts)):
-        target[:] = put(MOTOR_CMD, joints(MOTOR_CMD, codecs.ROTOR_NAMES, field_name, ("velocity", "effort")), False)
-    series.accel_true[:] = put(ACCEL_TRUE, codecs.vector_rows(rows[ACCEL_TRUE.name], accel=True), False)
-    att = put(ATTITUDE_TELEMETRY, joints(ATTITUDE_TELEMETRY, codecs.ATTITUDE_TELEMETRY_NAMES), False)
-    fields = codecs.ATTITUDE_TELEMETRY_FIELDS
-    series.attitude_torque[:], series.attitude_x_ref[:], series.attitude_delta_hat[:] = (
+
+def _piece(pending: dict[str, PendingTopic], start: int, stop: int, dt: float, theta_size: int,
+           tel_fields: dict[str, slice], scenario: list[str]) -> TimeSeries:
+    """Ticks start .. stop - 1 of the series from the topics' pending messages."""
+    n = stop - start
+    piece = TimeSeries.allocate(n, theta_size)
+    piece.t[:] = np.arange(start, stop) * dt
+
+    def rows(topic: Topic, width: int) -> np.ndarray:
+        return pending[topic.name].rows(start, stop) if topic.name in pending else np.zeros((n, width))
+
+    piece.state[:] = rows(ODOM, 12)
+    piece.reference[:] = rows(REFERENCE, 10)
+    piece.u[:] = rows(ACCEL_CMD, 3)
+    piece.delta_hat[:] = rows(DELTA_HAT, 3)
+    tel = rows(MRAC_TELEMETRY, max((f.stop for f in tel_fields.values()), default=0))
+    piece.x_ref[:], piece.nn_norms[:], piece.theta[:] = (tel[:, tel_fields[f]] for f in ("x_ref", "norms", "theta"))
+    piece.attitude_cmd[:] = rows(ATTITUDE_CMD, 4)
+    motor = rows(MOTOR_CMD, 8)
+    piece.rotor_speeds[:], piece.rotor_thrusts[:] = motor[:, :4], motor[:, 4:]
+    piece.accel_true[:] = rows(ACCEL_TRUE, 3)
+    att, fields = rows(ATTITUDE_TELEMETRY, 12), codecs.ATTITUDE_TELEMETRY_FIELDS
+    piece.attitude_torque[:], piece.attitude_x_ref[:], piece.attitude_delta_hat[:] = (
         att[:, fields[f]] for f in ("torque", "x_ref", "delta_hat"))
-    params = put(SIM_PARAMS, joints(SIM_PARAMS, codecs.SIM_PARAMS_NAMES), True)
-    fields = codecs.SIM_PARAMS_FIELDS
-    series.mass[:], series.inertia[:] = params[:, fields["mass"]][:, 0], params[:, fields["inertia"]]
-    series.state_true[:] = series.state
-    for topic, target, decode in ((ODOM_TRUE, series.state_true, lambda r: codecs.odometry_rows(r, ODOM_TRUE.name)),
-                                  (WIND, series.wind, lambda r: codecs.vector_rows(r, accel=False)),
-                                  (DISTURBANCE, series.disturbance, codecs.wrench_rows)):
-        data = reader.stacked(topic.name).data if topic.name in reader.topics else ()
-        if len(data):
-            target[:] = by_tick(_ticks(data, tick_ns), decode(data), n, False)
-    return series
+    params, fields = rows(SIM_PARAMS, 4), codecs.SIM_PARAMS_FIELDS
+    piece.mass[:], piece.inertia[:] = params[:, fields["mass"]][:, 0], params[:, fields["inertia"]]
+    piece.state_true[:] = rows(ODOM_TRUE, 12) if ODOM_TRUE.name in scenario else piece.state
+    piece.wind[:] = rows(WIND, 3)
+    piece.disturbance[:] = rows(DISTURBANCE, 6)
+    return piece
 
 
 def last_run_status(reader: BagReader) -> RunStatus | None:

@@ -1,7 +1,8 @@
 """The run's metrics.json from the bag it recorded (quad_run.analysis.metrics, the offline runner's module).
 
-The bag becomes the offline runner's TimeSeries through quad_run.analysis.bag_series.series_from_bag (as
-scripts/analyze.py reads it). Without a bag the metrics of the series are null; the run's identity,
+The bag streams into the offline runner's metrics a chunk at a time through
+quad_run.analysis.bag_series.stream_series (the series scripts/analyze.py reads), so the memory
+it takes does not grow with the run's length. Without a bag the metrics of the series are null; the run's identity,
 status and speed are always there.
 """
 from __future__ import annotations
@@ -11,8 +12,8 @@ from typing import Any
 
 import numpy as np
 
-from quad_run.analysis.bag_series import changes_from_bag, series_from_bag
-from quad_run.analysis.metrics import TimeSeries, run_metrics
+from quad_run.analysis.bag_series import changes_from_bag, stream_series
+from quad_run.analysis.metrics import TimeSeries, run_accumulator, run_record
 from quad_run.run_config import RunConfig
 from quad_bag.reader import BagError, BagReader
 from quad_msgs_py.run_status import ABORTED, DONE
@@ -47,23 +48,29 @@ def run_metrics_from_status(run: RunConfig, status: dict | None, bag: Path | Non
     elif died:
         status = {**status, "status": ABORTED if status["status"] == DONE else status["status"],
                   "reason": f"{died}; {status['reason']}"}
-    series, bag_error, foreign = TimeSeries.allocate(0, 0), None, {}
+    measured, kept, bag_error, foreign, n = run_accumulator(run), [], None, {}, 0
     if bag is not None:
+        def into(piece: TimeSeries) -> None:
+            measured.add(piece)
+            if check_offline:
+                kept.append(piece.copy())
+
         try:
             reader = BagReader(bag)
-            series = series_from_bag(reader, run)
-            foreign = {t[len(FOREIGN_PREFIX):]: n for t, n in reader.counts().items() if t.startswith(FOREIGN_PREFIX + "/")}
+            n = stream_series(reader, run, into)
+            foreign = {t[len(FOREIGN_PREFIX):]: count for t, count in reader.counts().items()
+                       if t.startswith(FOREIGN_PREFIX + "/")}
         except (BagError, ValueError) as exc:
-            bag_error = str(exc)
-    metrics = run_metrics(series, run, status["status"], status["reason"], status["wall_s"])
+            measured, kept, bag_error, n = run_accumulator(run), [], str(exc), 0
+    metrics = run_record(measured.result(), run, status["status"], status["reason"], status["wall_s"])
     if bag_error:
         metrics["bag_error"] = bag_error
-    if check_offline:
+    if check_offline:  # on request: the whole series, against the offline runner's
         flown = run.with_schedule(changes_from_bag(bag)) if bag is not None and not bag_error else run
-        metrics["offline_difference"] = offline_difference(series, flown) if len(series.t) else None
+        metrics["offline_difference"] = offline_difference(TimeSeries.concatenate(kept), flown) if n else None
     ticks = status["ticks"]
     if status.get("reported") is False:  # the simulator reported nothing: the ticks the bag holds
-        ticks = len(series.t)
+        ticks = n
     metrics.update(ticks=ticks, duration_s=ticks / run.rates.attitude_rate,
                    rtf=status.get("rtf"), wall_s=status["wall_s"], bag=str(bag) if bag else None,
                    published=status["published"], rejected=status.get("rejected", 0),
