@@ -267,7 +267,7 @@ def test_a_launcher_params_file_loads_with_its_node_only_values_left_out(positio
         load_run_config(tmp_path / "params.yaml", launcher_file=True)
 
 
-# -- analysis that fits any run (issue 9) ---------------------------------------------------------
+# -- analysis that fits any run ---------------------------------------------------------------------
 def _tracking(n: int, dt: float, offset: float) -> TimeSeries:
     """n ticks of a hover at Z = 1 m flown ``offset`` m off in X and 0.1 m low, 0.2 m under ground at tick 3."""
     s = TimeSeries.allocate(n, 0)

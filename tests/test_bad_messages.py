@@ -1,4 +1,4 @@
-"""Bad messages on the graph's input topics (quad_msgs_py.validation, issue 5).
+"""Bad messages on the graph's input topics (quad_msgs_py.validation).
 
 The checks themselves, case by case (fast, no ROS); the simulator aborting on a lockstep that a
 rejection starved, naming it; and one whole graph (one process per node) with a foreign rclpy node publishing
@@ -319,7 +319,7 @@ sys.stdin.read()
 def test_a_strangers_flood_beyond_the_history_depth_never_pushes_a_genuine_input_out_of_a_nodes_queue(ctx):
     # The node does not spin while another process sends the genuine reference of tick 0 and then
     # HISTORY_DEPTH + 1000 foreign ones far in the future: its queue holds all of them. A keep-last
-    # HISTORY_DEPTH queue (the graph's until issue 10) dropped tick 0's, and the node never computed.
+    # HISTORY_DEPTH queue would drop tick 0's, and the node would never compute.
     from quad_mrac.nodes.position_controller_node import PositionControllerNode
     node = PositionControllerNode(context=ctx)
     g = Local(ctx, node, (ODOM,), (ACCEL_CMD,))

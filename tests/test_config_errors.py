@@ -1,4 +1,4 @@
-"""Bad configuration: every node's parameters and the config file (issue 5).
+"""Bad configuration: every node's parameters and the config file.
 
 Property tests (hypothesis) in-process, against the launcher's validation (quad_run.launcher.graph
 ``prepare``, which validates every node, the recorder included, with the nodes' own dataclasses)

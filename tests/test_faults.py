@@ -1,4 +1,4 @@
-"""Faults, divergence, repeatability and isolation of whole-graph runs (issue 5; scripts/faults.py).
+"""Faults, divergence, repeatability and isolation of whole-graph runs (scripts/faults.py).
 
 The short fault campaign: each of the six nodes SIGKILLed at a random (seeded) tick (one process
 per node), and SIGINT and SIGTERM to the launcher (both layouts), four runs at a time. For each: the launcher's

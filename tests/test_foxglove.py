@@ -1,4 +1,4 @@
-"""The Foxglove layout shipped in config/foxglove/ and the path markers it draws (issue 9).
+"""The Foxglove layout shipped in config/foxglove/ and the path markers it draws.
 
 One short composed run with its bag; the layout's every topic and message path is resolved against
 the schemas that bag holds (the ros2msg text of each MCAP Schema record, parsed here, not by a ROS

@@ -284,7 +284,7 @@ def test_a_graph_whose_output_nobody_reads_still_flies_its_run_and_writes_its_st
     assert run["status"] == "done" and run["ticks"] == 300
 
 
-# -- first contact (issue 9, section 6) ------------------------------------------------------------
+# -- first contact ---------------------------------------------------------------------------------
 def assert_refused_before_start(res, text: str) -> None:
     """Exit 2, one line naming the problem, and no node started (no domain was leased)."""
     assert res.returncode == 2, res.stderr[-2000:]
@@ -358,7 +358,7 @@ def test_progress_on_a_terminal_rewrites_one_line():
     assert text.count("\n") == 1 and text.endswith("\n") and text.count("\r\033[K") == 81
 
 
-# ---------------------------------------------------------------- every end is reported (issue 10)
+# ---------------------------------------------------------------- every end is reported
 def test_a_run_aborted_before_tick_0_writes_its_reports_and_exits_non_zero(tmp_path):
     # composed: the other nodes are built after the simulator, in more than 0.2 s; one process per
     # node: the simulator starts last, so it waits for a node that never comes instead
@@ -414,7 +414,7 @@ def test_a_full_disk_under_the_bag_aborts_the_run_names_it_and_what_was_written_
 
 def test_a_run_whose_simulator_reported_nothing_counts_the_ticks_its_bag_holds(tmp_path):
     """A killed composed process writes no status.json (its simulator died with it): metrics.json
-    then gives the ticks its bag holds, not 0 (issue 10, 7), and the run is aborted naming the death."""
+    then gives the ticks its bag holds, not 0, and the run is aborted naming the death."""
     from quad_run.launcher.run_metrics import run_metrics_from_status
     from quad_run.run_config import load_run_config
     out = tmp_path / "run"

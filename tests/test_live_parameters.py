@@ -1,5 +1,5 @@
 """Live parameters without ROS: descriptors from the dataclasses, which fields a change rewrites,
-the --set-at schedule of the offline runner (issue 9)."""
+the --set-at schedule of the offline runner."""
 import math
 
 import numpy as np

@@ -393,7 +393,7 @@ def test_a_lockstep_node_refuses_a_role_it_cannot_take_and_an_output_not_of_its_
         d.close()
 
 
-# ---------------------------------------------------------------- live parameters (issue 9)
+# ---------------------------------------------------------------- live parameters
 def parameter_request(kind, *params):
     from rcl_interfaces.srv import GetParameters, SetParameters
     if kind == "get":

@@ -1,4 +1,4 @@
-"""The run token (quad_msgs_py.run_token, issue 10): only the run's participants' statuses count."""
+"""The run token (quad_msgs_py.run_token): only the run's participants' statuses count."""
 from quad_msgs_py import codecs
 from quad_msgs_py.run_token import RUN, SEQ, SIG, RunToken
 

@@ -1,5 +1,5 @@
 """The trajectories beside the figure eight, flown through the node graph: the graph publishes the
-kind's own r(t) (read back with rosbags) and equals the offline runner bit for bit (issue 11, item 5).
+kind's own r(t) (read back with rosbags) and equals the offline runner bit for bit.
 
 Short runs (1.5 s of sim time) with an early take-off, so the moving part is flown.
 """

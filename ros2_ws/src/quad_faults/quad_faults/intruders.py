@@ -37,7 +37,7 @@ from quad_faults.run import Run
 MS = 1_000_000  # one tick of the 1 kHz lockstep [ns]
 PROBE = "probe"
 INTRUDER_CASES = ("forged-status", "conflict", "clock-burst", "clock-ahead", "foreign-topic")
-BURST = 3000  # future-stamped /clock messages of the clock-burst case (issue 10: ~3,000 in ~1 s)
+BURST = 3000  # future-stamped /clock messages of the clock-burst case (about a second's worth)
 FOREIGN_TOPIC = "/quad/odom_typo"
 DISCOVERY_GUARD = 300.0  # s: the run waits on the probe (an event); the timeout only guards a hang
 

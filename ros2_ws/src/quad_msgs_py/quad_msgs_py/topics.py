@@ -53,8 +53,8 @@ HISTORY_DEPTH = 2000
 GRAPH_QOS = QosProfile(reliability="reliable", history="keep_last", depth=HISTORY_DEPTH, durability="volatile")
 # Every node's subscription to a graph topic: the same, but keep-all. A keep-last reader that lags
 # drops its oldest sample for every new one, whoever sent it: a stranger's reliable flood of
-# HISTORY_DEPTH + 1000 messages on /quad/reference pushed the genuine message of tick 0 out of a
-# position controller's queue (tests/test_bad_messages.py; issue 10). A keep-all reader refuses what
+# HISTORY_DEPTH + 1000 messages on /quad/reference would push the genuine message of tick 0 out of
+# a position controller's queue (tests/test_bad_messages.py). A keep-all reader refuses what
 # does not fit, and a reliable writer sends it again later: a genuine writer never loses a sample
 # (the lockstep keeps it a few messages ahead at most), a flooding one loses what its own history lost.
 GRAPH_READER_QOS = QosProfile(reliability="reliable", history="keep_all", depth=0, durability="volatile")

@@ -44,7 +44,7 @@ class Rejected(ValueError):
 
 
 class Conflict(Rejected):
-    """A second message for a tick on one topic, different from the first (ours, issue 10): which
+    """A second message for a tick on one topic, different from the first (ours): which
     one is genuine cannot be told from the bytes, so the run must not go on silently with either."""
 
 

@@ -64,8 +64,8 @@ class SimulatorParams:
     seed: int = spec(0, minimum=0, maximum=2**53 - 1, unit="-")  # of the turbulence and the sensor noise; ours
     # ROS node only (wall clock): how long to wait for a tick's motor command, and for discovery.
     input_timeout: float = spec(10.0, exclusive_minimum=0.0, unit="s")
-    # for discovery (ours): a hang guard (a node that died is reported by the launcher at once); the
-    # namespaced runs that missed 30 s had lost FastDDS files to another run (docs/reliability.md)
+    # for discovery (ours): a hang guard, generous because discovery on a loaded machine takes tens
+    # of seconds (a node that died is reported by the launcher at once; docs/reliability.md)
     discovery_timeout: float = spec(120.0, exclusive_minimum=0.0, unit="s")
 
     def substeps(self, rates: LockstepRates, node: str = "simulator") -> int:

@@ -144,7 +144,7 @@ def foreign_endpoints(node: Node, signed: set[tuple[str, str]], names: Iterable[
 class ReportBudget:
     """At most ``burst`` /diagnostics reports at once and ``rate`` per second after that (a token
     bucket, steady clock; ours): a burst of foreign messages costs a node a counter increment each,
-    not a publication each (issue 10: 3,000 rejections in 1 s starved the lockstep)."""
+    not a publication each (a report per rejection would starve the lockstep under a flood)."""
 
     def __init__(self, burst: int = 100, rate: float = 20.0) -> None:
         self.burst, self.rate = burst, rate

@@ -23,8 +23,8 @@ count, as reported (a topic whose node never answered is reported as -1 and name
 
 Closed. The recorder says ``closed`` (its counts) once its bag is on disk; until then (at most
 quad_msgs_py.lockstep.runner's flush time) the nodes that saw it report stay alive, so that their
-writers can still resend what a lagging recorder lacks (issue 10: after a kill a node's 1 s flush
-never completed, a dead reader never acknowledges, and the bag lost the last 50 ticks).
+writers can still resend what a lagging recorder lacks (after a kill, a dead reader never
+acknowledges, so a node's own flush cannot tell when the recorder has everything).
 
 Abort. A node that got two different messages for one tick on one topic sends phase ``abort`` with
 ``reason`` (naming topic, tick and the foreign publishers), and so does the recorder when it cannot

@@ -152,7 +152,7 @@ exit, measured); its bag is incomplete anyway, and a live recorder answers withi
 RECORDER_WAIT = 4.0
 """How long [s] the nodes of a run that did not complete keep spinning for the recorder's
 ``closed`` (quad_msgs_py.lockstep.handshake), so that it can still get what it lacks from live
-writers: a loaded recorder was 50 ticks behind when a killed node stopped the run (issue 10)."""
+writers: a loaded recorder can be tens of ticks behind when a killed node stops the run."""
 
 
 def flush(nodes: Sequence, complete: bool, executor=None) -> None:

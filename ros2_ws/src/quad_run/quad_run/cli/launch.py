@@ -266,8 +266,8 @@ class Launch:
                         ended_at is not None and time.monotonic() - ended_at > STOP_GRACE):
                     return None
         finally:  # the simulator first: its final status (with the published counts) lets the
-            # recorder close its bag with every message; signalled at once, the recorder could close
-            # on a quiet moment before the last messages arrived (seen in runs four at a time)
+            # recorder close its bag with every message; a recorder signalled at the same time may
+            # close on a quiet moment before the last messages arrive
             first = self.stop_signal or signal.SIGINT
             stop_all([main] if main else [], STOP_GRACE, first)
             stop_all(self.children, STOP_GRACE, first)

@@ -188,8 +188,8 @@ def check_namespace(namespace: str) -> str:
 def node_command(name: str, params_file: Path, namespace: str = "") -> list[str]:
     """A node's process. The recorder's own clock stays on wall time (its log times are the
     messages' stamps, docs/bags.md): with use_sim_time its rclpy TimeSource adds a best-effort
-    /clock reader beside the recording one, and twice in tests the recording one fell behind and
-    then received no more /clock (the recorder closed with /clock messages missing)."""
+    /clock reader beside the recording one, which can then fall behind and receive no more /clock
+    (the bag would close with /clock messages missing)."""
     module = RECORDER_MODULE if name == RECORDER else NODE_MODULES[name]
     return [*early_signals.command(module), *ros_args(params_file, name, name != RECORDER, namespace)]
 
