@@ -28,9 +28,9 @@ from quad_bag.recorder_params import event_order
 from quad_faults.intruders import Foreign, intruder_case, run_beside
 from quad_run.launcher.domain import DomainLease
 from quad_msgs_py import codecs
-from quad_msgs_py.lockstep import handshake as hs
-from quad_msgs_py.lockstep.graph_node import rclpy_qos
-from quad_msgs_py.lockstep.ticks import TickInputs, TickSchedule, on_position_ticks
+from quad_lockstep import handshake as hs
+from quad_lockstep.endpoints import rclpy_qos
+from quad_lockstep.ticks import TickInputs, TickSchedule, on_position_ticks
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.run_status import RunStatus
 from quad_msgs_py.topics import (ACCEL_CMD, ATTITUDE_CMD, CLOCK, CONTROL_NODES, DIAGNOSTICS, FOREIGN_PREFIX,
@@ -296,10 +296,10 @@ def test_a_controller_warns_of_an_identical_copy_and_computes_from_the_first(ctx
 
 FLOODER = """
 import sys, numpy as np
-import quad_msgs_py.lockstep, rclpy
+import quad_lockstep, rclpy
 from rclpy.duration import Duration
 from quad_msgs_py import codecs
-from quad_msgs_py.lockstep.graph_node import rclpy_qos
+from quad_lockstep.endpoints import rclpy_qos
 from quad_msgs_py.topics import GRAPH_QOS, REFERENCE, message_class
 rclpy.init()
 node = rclpy.create_node("flooder")
@@ -482,7 +482,7 @@ def intruded(tmp_path_factory):
     and the probe join the run's domain first (leased here and handed to the launcher with
     --domain-id and its own lock dir); tick 0 waits for the probe, the probe for the intruder.
     One process per node: in the composed layout a node hears its process's own topics in-process
-    only, so a foreign publisher of them is not heard at all (quad_msgs_py.lockstep.local_bus)."""
+    only, so a foreign publisher of them is not heard at all (quad_lockstep.local_bus)."""
     base = tmp_path_factory.mktemp("intruded")
     args = ("--duration", str(DURATION), "--tolerate-rejected")
     clean = Run(base / "clean", *args)
@@ -615,7 +615,7 @@ def test_a_stranger_under_a_nodes_name_is_named_as_foreign_and_the_run_starts_wi
     timeout. Membership is by the signed handshake: the run starts, flies, and names it."""
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
     from quad_faults.intruders import PROBE, Probe
-    from quad_msgs_py.run_token import RUN_TOKEN_ENV, new_token
+    from quad_lockstep.run_token import RUN_TOKEN_ENV, new_token
     lease = DomainLease()
     context = Context()
     rclpy.init(context=context, domain_id=lease.id)
@@ -649,7 +649,7 @@ def test_a_replay_of_an_earlier_runs_handshake_with_the_same_token_neither_delay
     message is from another run: refused, counted, and the run flies as it would alone."""
     import threading
     from rclpy.executors import SingleThreadedExecutor
-    from quad_msgs_py.run_token import RUN_TOKEN_ENV, new_token
+    from quad_lockstep.run_token import RUN_TOKEN_ENV, new_token
     DiagnosticStatus = message_class(GRAPH_STATUS.type)
     lease = DomainLease()
     token = new_token()

@@ -12,8 +12,8 @@ from rclpy.serialization import deserialize_message, serialize_message
 
 from quad_msgs_py import codecs
 from quad_msgs_py.frames import through_quaternion, yaw_through_quaternion
-from quad_msgs_py.lockstep.handshake import final_values, published_counts, start_blockers
-from quad_msgs_py.lockstep.ticks import StampedInputs, TickSchedule
+from quad_lockstep.handshake import final_values, published_counts, start_blockers
+from quad_lockstep.ticks import StampedInputs, TickSchedule
 from quad_msgs_py.parameters import ParameterError
 from quad_msgs_py.run_status import RunStatus
 from quad_msgs_py.topics import (CONTROL_NODES, GRAPH_TOPICS, ODOM, PATH_MARKERS, RECORDER, SIMULATOR,

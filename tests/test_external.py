@@ -1,5 +1,5 @@
 """Bring your own node: ``launch.py --external NODE`` leaves a role to a separate process written
-with quad_msgs_py.lockstep.api (examples/pd_position_controller), and ``--namespace`` lets two
+with quad_lockstep.api (examples/pd_position_controller), and ``--namespace`` lets two
 graphs share one ROS domain. Short runs; most of the wall time is process start-up."""
 import json
 import os
@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from mcap_ros2.reader import read_ros2_messages
 from quad_msgs_py.parameters import ConfigError
-from quad_msgs_py.run_token import RUN_NONCE_ENV, RUN_TOKEN_ENV
+from quad_lockstep.run_token import RUN_NONCE_ENV, RUN_TOKEN_ENV
 from quad_msgs_py.topics import graph_name, in_namespace
 from quad_run.launcher.domain import DOMAIN_RANGE, DomainLease
 from quad_run.launcher.graph import check_namespace

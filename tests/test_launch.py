@@ -490,7 +490,7 @@ def test_a_live_change_from_a_client_is_recorded_at_its_tick_and_flies_again_off
     from quad_run.analysis.bag_series import changes_from_bag
     from quad_faults.run import Run
     from quad_faults.intruders import PROBE, Probe
-    from quad_msgs_py.run_token import RUN_TOKEN_ENV, new_token
+    from quad_lockstep.run_token import RUN_TOKEN_ENV, new_token
     domain, token, duration = int(os.environ["ROS_DOMAIN_ID"]), new_token(), 600.0  # the ctx fixture's domain
     out = tmp_path / layout
     probe = Probe(domain, token, out)  # tick 0 waits for it, and it for the client to see the service

@@ -6,13 +6,14 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "ros2_ws" / "src"
-PRODUCT = ("quad_msgs_py", "quad_sim", "quad_mrac", "quad_bag", "quad_run")
+PRODUCT = ("quad_msgs_py", "quad_lockstep", "quad_sim", "quad_mrac", "quad_bag", "quad_run")
 MAY_IMPORT = {
     "quad_msgs_py": set(),
-    "quad_sim": {"quad_msgs_py"},
-    "quad_mrac": {"quad_msgs_py"},  # controllers never see the plant: no quad_sim
-    "quad_bag": {"quad_msgs_py"},
-    "quad_run": {"quad_msgs_py", "quad_sim", "quad_mrac", "quad_bag"},
+    "quad_lockstep": {"quad_msgs_py"},
+    "quad_sim": {"quad_msgs_py", "quad_lockstep"},
+    "quad_mrac": {"quad_msgs_py", "quad_lockstep"},  # controllers never see the plant: no quad_sim
+    "quad_bag": {"quad_msgs_py", "quad_lockstep"},
+    "quad_run": {"quad_msgs_py", "quad_lockstep", "quad_sim", "quad_mrac", "quad_bag"},
     "quad_faults": set(PRODUCT),  # the reliability harness: the product never imports it
 }
 PACKAGES = tuple(MAY_IMPORT)
@@ -52,7 +53,7 @@ def test_the_layout_check_sees_a_forbidden_import(tmp_path):
 
 @pytest.mark.parametrize("package", ("quad_msgs_py", "quad_sim", "quad_mrac", "quad_bag"))
 def test_core_modules_import_no_rclpy_outside_node_shells(package):
-    shells = {"nodes", "lockstep"}
+    shells = {"nodes"}
     offenders = [str(f.relative_to(SRC)) for f in (SRC / package / package).rglob("*.py")
                  if not shells & set(f.relative_to(SRC / package / package).parts)
                  and "rclpy" in {n.split(".")[0] for n in imported_modules(f)}]

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from quad_msgs_py.lockstep.ros_parameters import descriptor
+from quad_lockstep.ros_parameters import descriptor
 from quad_msgs_py.parameters import (ParameterError, ReadOnlyError, apply_changes, descriptions, flatten, is_live,
                                      leaf_fields, parse_set_at)
 from quad_mrac.attitude_controller_template import AttitudeControllerParams

@@ -1,4 +1,4 @@
-"""The composed layout's in-process delivery (quad_msgs_py.lockstep.local_bus): the graph's
+"""The composed layout's in-process delivery (quad_lockstep.local_bus): the graph's
 messages go node to node in publication order, and DDS still carries every topic to a
 subscription outside the process."""
 import json
@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from quad_msgs_py.lockstep.local_bus import LocalBus
+from quad_lockstep.local_bus import LocalBus
 from quad_msgs_py.topics import RECORDER, SIMULATOR
 from quad_faults.run import bag_differences, bag_messages, independent_read
 from quad_run.launcher.domain import DomainLease

@@ -15,9 +15,9 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from quad_msgs_py import codecs
-from quad_msgs_py.lockstep import handshake as hs
-from quad_msgs_py.lockstep.graph_node import rclpy_qos
-from quad_msgs_py.lockstep.ticks import TickSchedule
+from quad_lockstep import handshake as hs
+from quad_lockstep.endpoints import rclpy_qos
+from quad_lockstep.ticks import TickSchedule
 from quad_msgs_py.parameters import ParameterError, spec
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_TELEMETRY, CLOCK, CONTROL_NODES,
@@ -39,7 +39,7 @@ from quad_mrac.trajectory_template import TrajectoryParams
 from quad_msgs_py import state as S
 from quad_sim.nodes.simulator_node import SimulatorNode
 from quad_sim.simulator import Simulator, SimulatorParams
-from quad_msgs_py.lockstep.api import LockstepNode
+from quad_lockstep.api import LockstepNode
 from quad_msgs_py.topics import ATTITUDE_CONTROLLER, POSITION_CONTROLLER, SIMULATOR
 
 pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier

@@ -32,7 +32,7 @@ from mcap_ros2.reader import read_ros2_messages
 from quad_msgs_py.parameters import ConfigError, ParameterError
 from quad_bag.reader import BagReader
 from quad_bag.writer import BagWriter, recover
-from quad_msgs_py.lockstep.graph_node import rclpy_qos
+from quad_lockstep.endpoints import rclpy_qos
 from quad_msgs_py.topics import QosProfile
 from quad_bag.nodes.recorder_node import create_recorder, from_rclpy
 from quad_bag.recorder_params import (PUBLISHER_QOS, RECORDER_QOS, FinalStatus,

@@ -1,6 +1,6 @@
-"""The run token (quad_msgs_py.run_token): only the run's participants' statuses count."""
+"""The run token (quad_lockstep.run_token): only the run's participants' statuses count."""
 from quad_msgs_py import codecs
-from quad_msgs_py.run_token import RUN, SEQ, SIG, RunToken
+from quad_lockstep.run_token import RUN, SEQ, SIG, RunToken
 
 
 def status(name="simulator", phase="end", **values):

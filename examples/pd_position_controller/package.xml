@@ -7,6 +7,7 @@
   <maintainer email="maintainers@quad-mrac.invalid">quad-mrac maintainers</maintainer>
   <license>Apache-2.0</license>
   <exec_depend>quad_msgs_py</exec_depend>
+  <exec_depend>quad_lockstep</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <export>
     <build_type>ament_python</build_type>

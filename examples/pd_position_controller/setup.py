@@ -14,7 +14,7 @@ setup(
     zip_safe=True,
     maintainer='quad-mrac maintainers',
     maintainer_email='maintainers@quad-mrac.invalid',
-    description='A PD position controller joining the quad-mrac lockstep through quad_msgs_py.lockstep.api.',
+    description='A PD position controller joining the quad-mrac lockstep through quad_lockstep.api.',
     license='Apache-2.0',
     entry_points={'console_scripts': ['pd_position_controller = pd_position_controller.node:main']},
 )

@@ -4,7 +4,7 @@
 
 (without g when the graph's ``gravity_feedforward`` has the converter add it).
 
-Written against the public lockstep API only (quad_msgs_py.lockstep.api): it never sees
+Written against the public lockstep API only (quad_lockstep.api): it never sees
 /lockstep/status. Run it beside a launcher that leaves the role free:
 
     .venv/bin/python scripts/launch.py --external position_controller --duration 2
@@ -24,7 +24,7 @@ import numpy as np
 
 from quad_msgs_py import state as S
 from quad_msgs_py.kinematics import inertial_velocity
-from quad_msgs_py.lockstep.api import LockstepNode, run
+from quad_lockstep.api import LockstepNode, run
 from quad_msgs_py.parameters import spec
 from quad_msgs_py.topics import ACCEL_CMD, ODOM, POSITION_CONTROLLER, REFERENCE
 

@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>quad_msgs_py</exec_depend>
+  <exec_depend>quad_lockstep</exec_depend>
   <exec_depend>quad_bag</exec_depend>
   <exec_depend>quad_run</exec_depend>
   <!-- rosdep keys ending in -pip: ros2_ws/rosdep.yaml (rosdistro has none for Ubuntu 24.04) -->

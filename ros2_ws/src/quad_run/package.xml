@@ -8,6 +8,7 @@
   <license>Apache-2.0</license>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>quad_msgs_py</exec_depend>
+  <exec_depend>quad_lockstep</exec_depend>
   <exec_depend>quad_sim</exec_depend>
   <exec_depend>quad_mrac</exec_depend>
   <exec_depend>quad_bag</exec_depend>

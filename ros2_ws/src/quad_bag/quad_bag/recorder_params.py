@@ -3,7 +3,7 @@ for, how it writes the offered QoS into the bag, and how it reads the simulator'
 
 QoS profiles are quad_msgs_py.topics.QosProfile values (rmw's policy names ``keep_last``,
 ``reliable``...); the recorder node turns them into ``rclpy.qos.QoSProfile`` with
-quad_msgs_py.lockstep.graph_node.rclpy_qos, as every node does. :data:`PUBLISHER_QOS` is a profile a
+quad_lockstep.endpoints.rclpy_qos, as every node does. :data:`PUBLISHER_QOS` is a profile a
 publisher of a recorded topic can offer (the graph's own use quad_msgs_py.topics.GRAPH_QOS, keep-last
 2000); :data:`RECORDER_QOS` is for a subscriber that must lose nothing.
 """

@@ -10,14 +10,14 @@ future, malformed) is foreign and goes into the bag under quad_msgs_py.topics.FO
 message for the expected tick that differs from the one already filed for that tick is a
 :class:`~quad_msgs_py.validation.Conflict`, as at a consumer: the run is aborted, since which of the
 two the graph published is not known. /diagnostics has no tick stamp: its statuses are signed
-(quad_msgs_py.run_token), and the recorder node checks those.
+(quad_lockstep.run_token), and the recorder node checks those.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
 from quad_msgs_py.codecs import stamp_of
-from quad_msgs_py.lockstep.ticks import TickSchedule
+from quad_lockstep.ticks import TickSchedule
 from quad_msgs_py.topics import (EVERY_POSITION_TICK, EVERY_TICK, FOREIGN_PREFIX, GRAPH_TOPICS, PARAMETER_EVENTS,
                                  UNSTAMPED, Topic)
 from quad_msgs_py.validation import CHECKS, Conflict, Rejected

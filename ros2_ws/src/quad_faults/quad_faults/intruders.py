@@ -25,10 +25,10 @@ from rclpy.task import Future
 
 from quad_msgs_py import codecs
 from quad_msgs_py.run_status import DONE, RunStatus
-from quad_msgs_py.lockstep import handshake as hs
-from quad_msgs_py.lockstep.graph_node import endpoint_counts, rclpy_qos
-from quad_msgs_py.lockstep.membership import PARTICIPANT, OwnParticipant
-from quad_msgs_py.run_token import RUN_NONCE_FILE, RUN_TOKEN_ENV, RunToken, new_token
+from quad_lockstep import handshake as hs
+from quad_lockstep.endpoints import endpoint_counts, rclpy_qos
+from quad_lockstep.membership import PARTICIPANT, OwnParticipant
+from quad_lockstep.run_token import RUN_NONCE_FILE, RUN_TOKEN_ENV, RunToken, new_token
 from quad_msgs_py.validation import CHECKS
 from quad_msgs_py.topics import (ACCEL_CMD, CLOCK, CONTROL_NODES, DIAGNOSTICS, GRAPH_QOS, GRAPH_STATUS, GRAPH_TOPICS,
                                  HANDSHAKE_QOS, ODOM, SIMULATOR, message_class)
@@ -86,7 +86,7 @@ class Foreign:
         raise NotImplementedError
 
     def matched_the_graph(self) -> bool:
-        """The start handshake's rule (quad_msgs_py.lockstep.handshake.start_blockers: matching seen
+        """The start handshake's rule (quad_lockstep.handshake.start_blockers: matching seen
         from both ends) over the graph's ``ready`` reports and this node's own endpoints: every
         participant reported, every subscription (its own and the graph's) sees every publisher on its
         topic, every publisher (its own too) is matched with every subscription. A reader that has
@@ -140,7 +140,7 @@ class Probe:
 
     def ready(self) -> None:
         """Once the launcher wrote the run's nonce (it does before it starts any node), and the
-        graph shows its participant (quad_msgs_py.lockstep.membership)."""
+        graph shows its participant (quad_lockstep.membership)."""
         if self.token is None:
             self.token = RunToken(self.key, (self.out / RUN_NONCE_FILE).read_text().strip())
         participant = self.participant.find()

@@ -208,7 +208,7 @@ def independent_read(bag: Path) -> dict[str, Any]:
 def contiguous_ticks(stamps: list[int], attitude_rate: float = 1000.0) -> int | None:
     """How many ticks 0, 1, ..., n-1 the odometry stamps hold in order without a gap (None: they
     do not start at tick 0 or have a gap)."""
-    from quad_msgs_py.lockstep.ticks import TickSchedule
+    from quad_lockstep.ticks import TickSchedule
     schedule = TickSchedule(attitude_rate)
     expected = [schedule.stamp(k) for k in range(len(stamps))]
     return len(stamps) if list(stamps) == expected else None

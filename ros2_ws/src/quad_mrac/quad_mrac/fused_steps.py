@@ -149,7 +149,7 @@ def attitude_outputs(stamp: int, command: np.ndarray, buf: np.ndarray, layout: n
 
 
 def warm_up() -> None:
-    """Load (or compile) every step kernel once, before the lockstep starts (quad_msgs_py.lockstep
+    """Load (or compile) every step kernel once, before the lockstep starts (quad_lockstep
     GraphNode.warm_up)."""
     state, ref, command = np.zeros(S.SIZE), np.zeros(S.REF_SIZE), np.zeros(S.ATT_SIZE)
     odom, reference = codecs.OdometryEncoder().encode(0, state), codecs.ReferenceEncoder().encode(0, ref)

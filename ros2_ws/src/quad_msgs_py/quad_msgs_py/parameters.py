@@ -9,7 +9,7 @@ Validation rules live in field metadata, built with :func:`spec`: ``choices``, `
 ``maximum``, ``exclusive_minimum``, ``length``; with them the field's ``unit`` and whether it is
 ``live`` (may change while the node runs; every other parameter is read-only once the node has
 started). The field's comment is its description (:func:`field_comments`), so the ROS parameter
-descriptor (quad_msgs_py.lockstep.ros_parameters) and docs/parameters.md come from one source.
+descriptor (quad_lockstep.ros_parameters) and docs/parameters.md come from one source.
 Parameter changes scheduled on the simulated timeline (``--set-at``) are :class:`ScheduledChange`.
 """
 from __future__ import annotations

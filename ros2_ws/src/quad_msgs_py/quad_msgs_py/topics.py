@@ -3,11 +3,11 @@
 The table below is the contract of ../../../../docs/architecture.md: which node publishes each topic
 and which nodes compute from it. The recorder subscribes to the topics of :data:`GRAPH_TOPICS` its
 include/exclude patterns select, on top of that. QoS is plain data here (:class:`QosProfile`);
-``quad_msgs_py.lockstep.graph_node.rclpy_qos`` turns it into rclpy profiles (for every node, the
+``quad_lockstep.endpoints.rclpy_qos`` turns it into rclpy profiles (for every node, the
 recorder too) and the recorder copies the offered ones into the bag's ``offered_qos_profiles``.
 
 Besides the recorded topics, :data:`GRAPH_STATUS` carries the start/end handshake of the lockstep
-(quad_msgs_py.lockstep.handshake): it is bookkeeping, never recorded and not counted.
+(quad_lockstep.handshake): it is bookkeeping, never recorded and not counted.
 """
 from __future__ import annotations
 
@@ -88,7 +88,7 @@ class Topic:
 
 
 # /clock is an output for outside tools (rclpy's TimeSource, bag players): no node of the graph
-# reads it; each node's clock follows the ticks it computes (quad_msgs_py.lockstep.graph_node.SimClock).
+# reads it; each node's clock follows the ticks it computes (quad_lockstep.sim_clock.SimClock).
 CLOCK = Topic("/clock", "rosgraph_msgs/msg/Clock", SIMULATOR, ())
 # The trajectory generator takes tick k's odometry as its trigger only (it reads no value of it).
 ODOM = Topic("/quad/odom", "nav_msgs/msg/Odometry", SIMULATOR,
@@ -117,12 +117,12 @@ ODOM_TRUE = Topic("/quad/sim/odom_true", "nav_msgs/msg/Odometry", SIMULATOR, ())
 WIND = Topic("/quad/sim/wind", "geometry_msgs/msg/Vector3Stamped", SIMULATOR, ())
 DISTURBANCE = Topic("/quad/sim/disturbance", "geometry_msgs/msg/WrenchStamped", SIMULATOR, ())
 # The simulator publishes here its periodic progress and, at the end, the run status with the
-# published counts of every node (collected through the handshake, see quad_msgs_py.lockstep.handshake);
+# published counts of every node (collected through the handshake, see quad_lockstep.handshake);
 # another node that publishes here counts it with GraphNode.publisher(DIAGNOSTICS) like any topic.
 DIAGNOSTICS = Topic("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray", SIMULATOR, (), cadence=UNSTAMPED)
 # The lockstep's record of every node's parameters (ours; rclpy's own /parameter_events stays on DDS
 # for live tools): each node's full set, stamped t_0, at its first tick, and each accepted change,
-# stamped with the tick it takes effect at (quad_msgs_py.lockstep.graph_node.GraphNode.tick_boundary).
+# stamped with the tick it takes effect at (quad_lockstep.graph_node.GraphNode.tick_boundary).
 PARAMETER_EVENTS = Topic("/quad/parameter_events", "rcl_interfaces/msg/ParameterEvent", EVERY_NODE, (),
                          cadence=GROWING)
 

@@ -13,8 +13,8 @@ hash go into the bag as ``ros2 bag record`` writes them.
 The bag closes when the simulator's final status arrives on ``/diagnostics`` (once every topic
 holds the counts it reports, or after ``drain_timeout``), and after :meth:`RecorderNode.interrupt`
 (SIGINT, SIGTERM: once the queued messages are taken). It takes part in the start handshake
-(quad_msgs_py.lockstep.handshake), so that tick 0 waits until its subscriptions see every publisher.
-The node follows the runner protocol of quad_msgs_py.lockstep.runner (``finished``, ``exit_code``,
+(quad_lockstep.handshake), so that tick 0 waits until its subscriptions see every publisher.
+The node follows the runner protocol of quad_lockstep.runner (``finished``, ``exit_code``,
 ``interrupt``). Alone: ``python -m quad_bag.nodes.recorder_node --ros-args -p bag:=DIR``; in one
 process with other nodes: :func:`create_recorder`, then spin until ``finished``.
 """
@@ -31,20 +31,20 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 
-from quad_msgs_py.lockstep import local_bus
+from quad_lockstep import local_bus
 from rclpy.serialization import deserialize_message
 
-from quad_msgs_py.lockstep.graph_node import (Handshake, foreign_publishers, rclpy_qos, ros_name,
-                                              signed_members)
-from quad_msgs_py.lockstep.ticks import TickSchedule
+from quad_lockstep.endpoints import foreign_publishers, rclpy_qos, ros_name
+from quad_lockstep.handshake_channel import Handshake, signed_members
+from quad_lockstep.ticks import TickSchedule
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.validation import Conflict, Rejected
-from quad_msgs_py.lockstep.handshake import ABORT, CLOSED, PUBLISHED, RECORDS, RUNNING
-from quad_msgs_py.lockstep.ros_parameters import CheckedParameters, declare_parameters
-from quad_msgs_py.lockstep.runner import run_node
+from quad_lockstep.handshake import ABORT, CLOSED, PUBLISHED, RECORDS, RUNNING
+from quad_lockstep.ros_parameters import CheckedParameters, declare_parameters
+from quad_lockstep.runner import run_node
 from quad_msgs_py.parameters import ConfigError, flatten
 from quad_msgs_py.run_status import EXIT_DISK_FULL, EXIT_FAILED, disk_full
-from quad_msgs_py.run_token import RunToken
+from quad_lockstep.run_token import RunToken
 from quad_msgs_py.codecs import new_status, stamp_of
 from quad_msgs_py.topics import (CLOCK, DIAGNOSTICS, GRAPH_QOS, GRAPH_TOPICS, NODE_NAMES, ODOM, PARAMETER_EVENTS,
                                  RECORDED, RECORDED_EVERY, RECORDER, SIMULATOR, QosProfile, graph_name,

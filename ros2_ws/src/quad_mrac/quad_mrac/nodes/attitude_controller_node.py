@@ -16,10 +16,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from quad_msgs_py.lockstep.graph_node import GraphNode
-from quad_msgs_py.lockstep.ticks import TickSchedule
+from quad_lockstep.graph_node import GraphNode
+from quad_lockstep.ticks import TickSchedule
 from quad_msgs_py.rates import LockstepRates
-from quad_msgs_py.lockstep.runner import node_main
+from quad_lockstep.runner import node_main
 from quad_msgs_py.parameters import ParameterSchedule
 from quad_msgs_py.topics import ATTITUDE_CMD, ATTITUDE_CONTROLLER, ATTITUDE_TELEMETRY, MOTOR_CMD, ODOM
 from quad_mrac.attitude_controller_template import AttitudeControllerParams

@@ -10,10 +10,10 @@ import sys
 
 from typing import Any, Sequence
 
-from quad_msgs_py.lockstep.graph_node import GraphNode
-from quad_msgs_py.lockstep.ticks import TickSchedule, on_position_ticks
+from quad_lockstep.graph_node import GraphNode
+from quad_lockstep.ticks import TickSchedule, on_position_ticks
 from quad_msgs_py.rates import LockstepRates
-from quad_msgs_py.lockstep.runner import node_main
+from quad_lockstep.runner import node_main
 from quad_msgs_py.topics import ACCEL_CMD, ATTITUDE_CMD, FLATNESS_CONVERTER, ODOM, REFERENCE
 from quad_mrac.flatness import FlatnessConverter, FlatnessParams
 from quad_mrac import fused_steps

@@ -18,10 +18,10 @@ from typing import Any, Sequence
 import numpy as np
 
 from quad_msgs_py import codecs
-from quad_msgs_py.lockstep.graph_node import GraphNode
-from quad_msgs_py.lockstep.ticks import TickSchedule, on_position_ticks
+from quad_lockstep.graph_node import GraphNode
+from quad_lockstep.ticks import TickSchedule, on_position_ticks
 from quad_msgs_py.rates import LockstepRates
-from quad_msgs_py.lockstep.runner import node_main
+from quad_lockstep.runner import node_main
 from quad_msgs_py.markers import PathMarkerParams, PathTrail
 from quad_msgs_py.parameters import ParameterSchedule
 from quad_msgs_py.topics import (ACCEL_CMD, DELTA_HAT, MRAC_TELEMETRY, ODOM, PATH_MARKERS, POSITION_CONTROLLER,

@@ -18,10 +18,10 @@ from typing import Any, Sequence
 import numpy as np
 
 from quad_msgs_py import codecs
-from quad_msgs_py.lockstep.graph_node import GraphNode
-from quad_msgs_py.lockstep.ticks import TickSchedule
+from quad_lockstep.graph_node import GraphNode
+from quad_lockstep.ticks import TickSchedule
 from quad_msgs_py.rates import LockstepRates
-from quad_msgs_py.lockstep.runner import node_main
+from quad_lockstep.runner import node_main
 from quad_msgs_py.topics import ODOM, REFERENCE, TRAJECTORY_GENERATOR
 from quad_mrac.trajectories import make_trajectory
 from quad_mrac.trajectory_template import TrajectoryParams

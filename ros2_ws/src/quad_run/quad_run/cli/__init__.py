@@ -3,5 +3,5 @@
 
 def launch() -> None:
     """The console script quad-launch: signal handlers in place before the launcher's imports load."""
-    from quad_msgs_py.early_signals import run
+    from quad_lockstep.early_signals import run
     run("quad_run.cli.launch", "launch.py")

@@ -18,7 +18,7 @@ recorder closes its bag). If a node dies the others are stopped and the launcher
 the recorder could not close (it was killed) is recovered from its complete chunks.
 
 ``--external NODE`` starts every node but NODE and waits (the simulator's discovery_timeout) for a
-node of that name to join, e.g. a team's own controller written with quad_msgs_py.lockstep.api
+node of that name to join, e.g. a team's own controller written with quad_lockstep.api
 (examples/pd_position_controller); the launcher prints the domain, namespace and params file it
 needs; it must run with the launcher's QUAD_MRAC_RUN_TOKEN (the run's secret: its handshake is
 signed with it), which --external requires in the launcher's environment. ``--namespace /uav1`` puts every node and graph topic under /uav1, so runs in different
@@ -56,7 +56,7 @@ from quad_run.launcher.run_metrics import run_metrics_from_status
 from quad_run.launcher.shm import ShmLedger
 from quad_run.launcher.supervisor import Child, Progress, stop_all
 from quad_msgs_py.parameters import ConfigError, ParameterError, parse_set_at
-from quad_msgs_py.run_token import RUN_NONCE_ENV, RUN_NONCE_FILE, RUN_TOKEN_ENV
+from quad_lockstep.run_token import RUN_NONCE_ENV, RUN_NONCE_FILE, RUN_TOKEN_ENV
 from quad_msgs_py.run_status import (EXIT_CONFIG, EXIT_DISK_FULL, EXIT_STATUSES, disk_full)
 from quad_msgs_py.topics import RECORDER, SIMULATOR
 

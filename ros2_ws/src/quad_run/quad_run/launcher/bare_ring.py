@@ -18,7 +18,7 @@ telemetry. Its tick rate is the floor a lockstep with these messages pays on thi
     bare_ring.py --ticks N [--position-rate HZ] [--node NAME | --composed [--in-process]] [--recorder]
                  --ros-args -p use_sim_time:=true [-p recorder:bag:=DIR]
 --in-process: the composed ring delivers in-process as the composed graph does
-(quad_msgs_py.lockstep.local_bus); without it every hop goes through DDS.
+(quad_lockstep.local_bus); without it every hop goes through DDS.
 The simulator prints one JSON line: {"ticks": N, "wall_s": ..., "rate": ticks per wall second}.
 """
 from __future__ import annotations
@@ -33,12 +33,13 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from quad_msgs_py import codecs
-from quad_msgs_py.lockstep import handshake as hs
-from quad_msgs_py.lockstep import local_bus
-from quad_msgs_py.lockstep.local_bus import LocalBus
-from quad_msgs_py.lockstep.graph_node import GraphNode, Handshake, start_blockers
-from quad_msgs_py.lockstep.ticks import TickSchedule
-from quad_msgs_py.lockstep.runner import StopSignals, spin_until_finished
+from quad_lockstep import handshake as hs
+from quad_lockstep import local_bus
+from quad_lockstep.local_bus import LocalBus
+from quad_lockstep.graph_node import GraphNode
+from quad_lockstep.handshake_channel import Handshake, start_blockers
+from quad_lockstep.ticks import TickSchedule
+from quad_lockstep.runner import StopSignals, spin_until_finished
 from quad_msgs_py.run_status import ABORTED, DONE, EXIT_CODES
 from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_TELEMETRY, CLOCK,
                                  DELTA_HAT, GRAPH_TOPICS, MOTOR_CMD, MRAC_TELEMETRY, NODE_NAMES, ODOM, REFERENCE,

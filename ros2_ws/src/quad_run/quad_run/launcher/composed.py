@@ -2,7 +2,7 @@
 """The one-process layout (``launch.py --composed``): every node of the graph, and the recorder with
 ``--recorder``, in this process on one rclpy EventsExecutor (but the ``--external=NAME`` nodes,
 which join from elsewhere). Same parameters file, same node classes as the one-process-per-node
-layout; the graph's messages go from node to node in-process (quad_msgs_py.lockstep.local_bus), and
+layout; the graph's messages go from node to node in-process (quad_lockstep.local_bus), and
 on DDS only to subscriptions outside the process (an external node's included). Exit code: the
 simulator's (0 done, 1 diverged, 3 aborted), 2 for an invalid parameter.
 
@@ -17,10 +17,10 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 
 from quad_run.launcher.graph import NODE_MODULES, node_class
-from quad_msgs_py.lockstep import local_bus
-from quad_msgs_py.lockstep.graph_node import share_clock
-from quad_msgs_py.lockstep.local_bus import LocalBus
-from quad_msgs_py.lockstep.runner import StopSignals, flush, spin_until_finished
+from quad_lockstep import local_bus
+from quad_lockstep.sim_clock import share_clock
+from quad_lockstep.local_bus import LocalBus
+from quad_lockstep.runner import StopSignals, flush, spin_until_finished
 from quad_msgs_py.parameters import ConfigError, ParameterError
 from quad_msgs_py.run_status import EXIT_CONFIG
 from quad_msgs_py.topics import SIMULATOR

@@ -19,12 +19,12 @@ from typing import Any, Iterable, Sequence
 
 import yaml
 
-from quad_msgs_py import early_signals
-from quad_msgs_py.lockstep.runner import LAUNCHER_PID
+from quad_lockstep import early_signals
+from quad_lockstep.runner import LAUNCHER_PID
 from quad_msgs_py.parameters import (ConfigError, ParameterSchedule, ScheduledChange, WILDCARD, load_params_file,
                                      node_instances, params_tree, parse_entry, parse_override, split_shared)
 from quad_msgs_py.rates import LockstepRates
-from quad_msgs_py.run_token import RUN_NONCE_ENV, RUN_TOKEN_ENV, new_nonce, new_token
+from quad_lockstep.run_token import RUN_NONCE_ENV, RUN_TOKEN_ENV, new_nonce, new_token
 from quad_msgs_py.topics import (ATTITUDE_CONTROLLER, FLATNESS_CONVERTER, POSITION_CONTROLLER, RECORDER, SIMULATOR,
                                  TRAJECTORY_GENERATOR)
 from quad_run.run_config import RunConfig, config_source, one_rate_set
@@ -145,7 +145,7 @@ def child_environment(domain_id: int, log_dir: Path, extra: dict[str, str] | Non
     """The environment of every node process: the venv as the ament prefix, its own domain,
     discovery on this machine only unless ``discovery`` = "subnet" (and ``static_peers``: the
     semicolon-separated hosts of ROS_STATIC_PEERS, reached whatever the range), unbuffered output,
-    and the run token (quad_msgs_py.run_token: the run's handshake and status messages are signed
+    and the run token (quad_lockstep.run_token: the run's handshake and status messages are signed
     with it): a fresh one, or the launcher's own QUAD_MRAC_RUN_TOKEN so that a node started by hand
     can take part. The user's own ROS_LOCALHOST_ONLY / ROS_STATIC_PEERS / discovery range never
     leak in."""

@@ -20,8 +20,8 @@ from typing import Callable, TextIO
 
 import psutil
 
-from quad_msgs_py.early_signals import HANDLED
-from quad_msgs_py.lockstep import handshake as hs
+from quad_lockstep.early_signals import HANDLED
+from quad_lockstep import handshake as hs
 
 JOINED = re.compile(r"^\[\w+\] " + re.escape(hs.JOINED) + "$")  # a node saw the run start (not shown)
 PROGRESS = re.compile(r"\[simulator\] progress t=(?P<t>\S+) t_end=(?P<t_end>\S+) ticks=(?P<ticks>\d+) "
@@ -34,7 +34,7 @@ class Child:
     def __init__(self, name: str, cmd: list[str], env: dict[str, str], log_path: Path,
                  on_line: Callable[[str, str], None]) -> None:
         self.name = name
-        self.handles_signals = False  # it said so (quad_msgs_py.early_signals.HANDLED)
+        self.handles_signals = False  # it said so (quad_lockstep.early_signals.HANDLED)
         self.log = log_path.open("w")
         self.proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
                                      stderr=subprocess.STDOUT, text=True, bufsize=1, start_new_session=True)

@@ -7,7 +7,7 @@ only then, off the critical path, publish /quad/accel_true stamped t_k (mean acc
 tick) and, when the mass or inertia changed (and before tick 0), /quad/sim/params stamped t_k.
 When the scenario disturbs the plant (Simulator.disturbed), also /quad/sim/odom_true (beside
 /quad/odom), /quad/sim/wind and /quad/sim/disturbance (of the tick, after its step), stamped t_k.
-Tick 0 waits for the start handshake (quad_msgs_py.lockstep.handshake), so no subscriber misses it.
+Tick 0 waits for the start handshake (quad_lockstep.handshake), so no subscriber misses it.
 At the end (t_end, divergence, a crash, a missing input after ``input_timeout`` wall seconds, a
 failed discovery, a signal) it collects every node's published counts and publishes the run status on /diagnostics; ``status_file`` gets it as JSON.
 A motor command that is not the current tick's, or fails quad_msgs_py.validation (a NaN, a wrong
@@ -29,14 +29,15 @@ from typing import Any, Sequence
 import numpy as np
 
 from quad_msgs_py import codecs
-from quad_msgs_py.lockstep import handshake as hs
-from quad_msgs_py.lockstep.graph_node import (STEADY, GraphNode, Handshake, foreign_endpoints,
-                                              rclpy_qos, ros_name, signed_members, start_blockers)
-from quad_msgs_py.lockstep.runner import node_main
+from quad_lockstep import handshake as hs
+from quad_lockstep.endpoints import foreign_endpoints, rclpy_qos, ros_name
+from quad_lockstep.graph_node import STEADY, GraphNode
+from quad_lockstep.handshake_channel import Handshake, signed_members, start_blockers
+from quad_lockstep.runner import node_main
 from quad_msgs_py.parameters import spec
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.run_status import ABORTED, DONE, EXIT_CODES, RUNNING, RunStatus
-from quad_msgs_py.lockstep import local_bus
+from quad_lockstep import local_bus
 from quad_msgs_py.topics import (ACCEL_TRUE, CLOCK, CONTROL_NODES, DIAGNOSTICS, DISTURBANCE, GRAPH_QOS, GRAPH_READER_QOS,
                                  GRAPH_STATUS,
                                  MOTOR_CMD, ODOM, ODOM_TRUE, RECORDED, RECORDER, RECORDER_WINDOW, SIM_PARAMS, SIMULATOR,
@@ -53,7 +54,7 @@ class SimulatorNodeParams:
     """The node's own parameters (wall-clock behaviour of the lockstep; all ours)."""
     expect_recorder: bool = spec(False)  # tick 0 also waits until the recorder's subscriptions see every publisher
     # Nodes started outside the launcher that tick 0 also waits for (their ready report, signed with
-    # the run's token: quad_msgs_py.run_token; ours)
+    # the run's token: quad_lockstep.run_token; ours)
     expect_nodes: tuple[str, ...] = field(default_factory=tuple)
     final_timeout: float = spec(3.0, exclusive_minimum=0.0, unit="s")  # wait for the nodes' final counts
     progress_period: float = spec(1.0, exclusive_minimum=0.0, unit="s")  # progress on /diagnostics and stderr

@@ -19,12 +19,12 @@ from rclpy.experimental import EventsExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from quad_msgs_py.lockstep import local_bus
+from quad_lockstep import local_bus
 from quad_msgs_py.parameters import ConfigError, ParameterError
 from quad_msgs_py.run_status import EXIT_CONFIG
 
 
-from quad_msgs_py.early_signals import LAUNCHED_BY as LAUNCHER_PID  # set by scripts/launch.py for its children
+from quad_lockstep.early_signals import LAUNCHED_BY as LAUNCHER_PID  # set by scripts/launch.py for its children
 
 
 def discard_output() -> None:
@@ -151,7 +151,7 @@ exit, measured); its bag is incomplete anyway, and a live recorder answers withi
 
 RECORDER_WAIT = 4.0
 """How long [s] the nodes of a run that did not complete keep spinning for the recorder's
-``closed`` (quad_msgs_py.lockstep.handshake), so that it can still get what it lacks from live
+``closed`` (quad_lockstep.handshake), so that it can still get what it lacks from live
 writers: a loaded recorder can be tens of ticks behind when a killed node stops the run."""
 
 

@@ -22,7 +22,7 @@ on /diagnostics the run status with ``published.<topic>`` for every graph topic:
 count, as reported (a topic whose node never answered is reported as -1 and named in the reason).
 
 Closed. The recorder says ``closed`` (its counts) once its bag is on disk; until then (at most
-quad_msgs_py.lockstep.runner's flush time) the nodes that saw it report stay alive, so that their
+quad_lockstep.runner's flush time) the nodes that saw it report stay alive, so that their
 writers can still resend what a lagging recorder lacks (after a kill, a dead reader never
 acknowledges, so a node's own flush cannot tell when the recorder has everything).
 
@@ -31,7 +31,7 @@ Abort. A node that got two different messages for one tick on one topic sends ph
 write its bag: the simulator ends the run ``aborted`` (if it already sent ``end``, the run it
 reports once the finals came is ``aborted``).
 
-Every message is signed with the run's token (quad_msgs_py.run_token); receivers ignore, and report
+Every message is signed with the run's token (quad_lockstep.run_token); receivers ignore, and report
 as an intrusion, any that is not.
 """
 from __future__ import annotations

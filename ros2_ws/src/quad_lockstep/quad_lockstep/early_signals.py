@@ -2,9 +2,9 @@
 
 Python raises KeyboardInterrupt wherever a SIGINT lands, so one that comes while the launcher or a
 node is still importing (their first second) would end in a traceback. Every process of the graph
-therefore starts as ``python -m quad_msgs_py.early_signals MODULE ARGS...`` (:func:`run`): the
+therefore starts as ``python -m quad_lockstep.early_signals MODULE ARGS...`` (:func:`run`): the
 handlers are installed before ``MODULE`` and its imports load, then ``MODULE`` runs as ``__main__``,
-as ``python -m MODULE ARGS...`` would run it. The process's own handlers (quad_msgs_py.lockstep.runner, the launcher's) replace it once there is
+as ``python -m MODULE ARGS...`` would run it. The process's own handlers (quad_lockstep.runner, the launcher's) replace it once there is
 something to stop cleanly. Until then there is nothing to close, and the process ends at once
 (``os._exit``): an exception raised from the handler would unwind through whatever was running,
 numba's compiler included, and print its traceback. A process the launcher started says on stdout
@@ -49,7 +49,7 @@ def run(module: str, command: str = "") -> None:
 
 def command(module: str) -> list[str]:
     """The command line that starts ``module`` in a process of its own, handlers first."""
-    return [sys.executable, "-m", "quad_msgs_py.early_signals", module]
+    return [sys.executable, "-m", "quad_lockstep.early_signals", module]
 
 
 if __name__ == "__main__":

@@ -5,7 +5,7 @@ rclpy's hand-over to a Python callback, about 12 us a delivery (docs/performance
 LocalBus installed (quad_run.launcher.composed does it before it creates the nodes), a topic whose
 contract publisher (quad_msgs_py.topics) is one of the process's nodes is delivered in-process: the
 publisher hands its serialized bytes to the callbacks of the process's subscriptions of the topic,
-in publication order, on the executor's thread (quad_msgs_py.lockstep.runner drains the bus). The
+in publication order, on the executor's thread (quad_lockstep.runner drains the bus). The
 queue is unbounded and nothing is dropped (the graph's reliable QoS, and more than its depth), and
 each callback validates the bytes as it does those from DDS. DDS still carries the topic to every
 subscription outside the process (an external node, a bridge, a second recorder): the publisher

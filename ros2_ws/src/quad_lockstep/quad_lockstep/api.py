@@ -1,6 +1,6 @@
 """The public lockstep API (ours): a team's own node in place of one of the graph's control roles.
 
-    from quad_msgs_py.lockstep.api import LockstepNode, run
+    from quad_lockstep.api import LockstepNode, run
     from quad_msgs_py.topics import ACCEL_CMD, ODOM, POSITION_CONTROLLER, REFERENCE
 
     class MyController(LockstepNode):
@@ -20,7 +20,7 @@ answers the end of the run with its published counts. Every topic of the role is
 node's own parameters are dataclasses (``PARAMETERS``, declared as in every node, values from the
 params file or ``-p``: ``self.params``); the graph's rates come from the params file's ``/**``.
 Like every GraphNode it signs its handshake and status messages with the run token of
-quad_msgs_py.run_token: run it with the run's QUAD_MRAC_RUN_TOKEN in its environment, the content
+quad_lockstep.run_token: run it with the run's QUAD_MRAC_RUN_TOKEN in its environment, the content
 of the file the launcher's "waiting for external node" line names (OUT/run_token); else the other
 nodes take it for a stranger and tick 0 never comes.
 A field marked ``spec(..., live=True)`` may change while the node runs (``/set_parameters`` from any
@@ -38,9 +38,9 @@ import numpy as np
 
 from quad_msgs_py import codecs
 from quad_msgs_py import state as S
-from quad_msgs_py.lockstep.graph_node import GraphNode
-from quad_msgs_py.lockstep.runner import run_node
-from quad_msgs_py.lockstep.ticks import TickSchedule
+from quad_lockstep.graph_node import GraphNode
+from quad_lockstep.runner import run_node
+from quad_lockstep.ticks import TickSchedule
 from quad_msgs_py.parameters import ParameterSchedule
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.topics import (ACCEL_CMD, ATTITUDE_CMD, ATTITUDE_CONTROLLER, DELTA_HAT, FLATNESS_CONVERTER,

@@ -6,7 +6,7 @@ runner's message), then declared with its validated value and a descriptor made 
 (:func:`descriptor`): description and unit, FloatingPointRange / IntegerRange, the allowed values
 in ``additional_constraints``, ``read_only`` unless the field is live. Typing stays dynamic so that
 rcl takes ``1`` for a float from a params file; the dataclass validation decides, at start and for
-every later change (quad_msgs_py.lockstep.graph_node.GraphNode.set_parameters_atomically).
+every later change (quad_lockstep.graph_node.GraphNode.set_parameters_atomically).
 """
 from __future__ import annotations
 
