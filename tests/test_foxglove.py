@@ -8,9 +8,11 @@ import json
 import re
 import subprocess
 
+import numpy as np
 import pytest
 from conftest import PYTHON, ROOT
 from quad_bag.reader import BagReader
+from quad_msgs_py.markers import PathMarkerParams, PathTrail
 
 LAYOUT = ROOT / "config" / "foxglove" / "quad_mrac.json"
 PRIMITIVES = {"bool", "byte", "char", "float32", "float64", "int8", "uint8", "int16", "uint16", "int32", "uint32",
@@ -114,3 +116,13 @@ def test_the_path_markers_are_the_flown_path_and_its_reference_every_half_second
         for marker in (flown, reference):
             assert marker.header.frame_id == "world" and marker.type == 4  # LINE_STRIP
             assert marker.header.stamp.sec * 1_000_000_000 + marker.header.stamp.nanosec == m.log_time
+
+
+def test_a_path_message_shows_the_latest_window_of_the_path_not_the_whole_run():
+    """A message's size does not grow with the run: markers_path_window of sim time at most."""
+    trail = PathTrail(PathMarkerParams(markers_rate=2.0, markers_path_step=0.05, markers_path_window=1.0))
+    for k in range(0, 3_000_000_001, 10_000_000):  # 3 s of sim time at 100 Hz
+        trail.add(k, np.array([k * 1e-9, 0.0, 1.0]), np.array([0.0, k * 1e-9, 1.0]))
+    flown, reference = trail.lines()
+    assert flown[:, 0].tolist() == pytest.approx([2.0 + 0.05 * i for i in range(21)])  # 2.0 .. 3.0 s
+    assert reference[:, 1].tolist() == flown[:, 0].tolist()
