@@ -36,9 +36,11 @@ def command(layout: str, duration: float, out: Path) -> list[str]:
             "--duration", repr(duration), "--progress-step", "1", "--out", str(out)]
 
 
-def role(process: psutil.Process) -> str:
-    line = " ".join(process.cmdline())
-    return "graph" if "quad_run.launcher.composed" in line else "launcher" if "launch" in line else "runner"
+def role(process: psutil.Process, root: psutil.Process, layout: str) -> str | None:
+    """What a process of the run's tree is: the offline runner, the launcher, the composed graph."""
+    if process.pid == root.pid:
+        return "runner" if layout == "offline" else "launcher"
+    return "graph" if "quad_run.launcher.composed" in " ".join(process.cmdline()) else None
 
 
 def measure(layout: str, duration: float, tmp: Path) -> dict:
@@ -50,8 +52,9 @@ def measure(layout: str, duration: float, tmp: Path) -> dict:
     while proc.poll() is None:
         try:
             for p in (root, *root.children(recursive=True)):
-                name = role(p)
-                peak[name] = max(peak.get(name, 0.0), p.memory_info().rss / 2**20)
+                name = role(p, root, layout)
+                if name is not None:
+                    peak[name] = max(peak.get(name, 0.0), p.memory_info().rss / 2**20)
         except psutil.Error:
             pass
         time.sleep(0.2)
