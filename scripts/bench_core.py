@@ -28,8 +28,8 @@ from quad_run.offline.experiments import EXPERIMENTS
 from quad_run.run_config import load_run_config
 from quad_msgs_py import state as S
 from quad_msgs_py.run_status import RUNNING
+from quad_run.paths import ROOT  # the tree whose packages run: scripts/dev/bench_against.py
 
-ROOT = Path(__file__).resolve().parents[1]
 
 
 def per_call_us(fn, n: int = 20000) -> float:

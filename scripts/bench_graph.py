@@ -28,8 +28,8 @@ from quad_msgs_py.topics import CONTROL_NODES, NODE_NAMES, SIMULATOR
 from quad_run.launcher.domain import DomainLease
 from quad_run.launcher.graph import RECORDER_MODULE, child_environment
 from quad_run.launcher.supervisor import Child, stop_all
+from quad_run.paths import ROOT  # the tree whose packages run: scripts/dev/bench_against.py
 
-ROOT = Path(__file__).resolve().parents[1]
 RING = ["-m", "quad_run.launcher.bare_ring"]
 RATES = ((1000.0, 1000.0), (1000.0, 200.0))  # (attitude, position) [Hz]
 DDS_VARIANTS = {  # name: environment of the ring's processes
