@@ -184,3 +184,7 @@ def test_the_tick_kernel_takes_each_ticks_plant_from_the_change_points_bit_for_b
         assert body[SCHEDULE_COG].tolist() == cog
         expected = rotors.efficiency_after if t >= rotors.change_time else rotors.efficiency
         assert body[SCHEDULE_EFFICIENCY].tolist() == list(expected)
+    for k in range(sim.n_ticks):  # the tick kernel, which computes the body only where it can change
+        sim.step(np.full(4, 1500.0))
+        plant_at(k, sim.model, work)
+        assert sim.work[WORK_BODY].tolist() == work[WORK_BODY].tolist(), k

@@ -146,6 +146,7 @@ SCHEDULE_EFFICIENCY = SCHEDULE.part("efficiency", N_ROTORS)
 WORK = Packed()
 WORK_BODY = WORK.part("body", SCHEDULE.size)  # the true plant of the tick (SCHEDULE layout)
 _W_SCALES = WORK.part("scales", N_SCALES)  # the scenario's scales of the tick (quad_sim.scenario)
+_W_BODY_UNTIL = WORK.index("body_until")  # the first tick whose body may differ from WORK_BODY's
 _W_ENV = WORK.part("env", ENV_SIZE)  # wind, CoG offset of the tick: quad_sim.dynamics.derivative's env
 _W_TURBULENCE = WORK.part("turbulence", N_TURBULENCE)  # Dryden filter states
 _W_SCRATCH = WORK.part("turbulence_scratch", N_TURBULENCE)
@@ -184,6 +185,7 @@ def plant_at(k: int, model: np.ndarray, work: np.ndarray) -> None:
         if _event(model, i)[EVENT_TIME] <= t:
             last = i
     before = model[_INITIAL_SCALES] if last < 1 else _event(model, last - 1)[EVENT_SCALES]
+    ramping = False
     if last < 0:
         scales[:] = before
     else:
@@ -192,6 +194,7 @@ def plant_at(k: int, model: np.ndarray, work: np.ndarray) -> None:
         if elapsed >= ramp:
             scales[:] = after
         else:
+            ramping = True
             f = elapsed / ramp
             for n in range(N_SCALES):
                 scales[n] = before[n] + f * (after[n] - before[n])
@@ -203,6 +206,16 @@ def plant_at(k: int, model: np.ndarray, work: np.ndarray) -> None:
     body[SCHEDULE_COG] = scales[SCALE_COG]
     body[SCHEDULE_EFFICIENCY] = (model[_EFFICIENCY_AFTER] if t >= model[_EFFICIENCY_CHANGE]
                                  else model[_EFFICIENCY_BEFORE])
+    # Until the next change point the body stays as it is: a tick at or before it (floor - 1 of
+    # its time in ticks: never after the first tick it applies to) computes it again.
+    until = math.inf
+    if ramping:
+        until = k + 1
+    elif last + 1 < int(model[_N_EVENTS]):
+        until = math.floor(_event(model, last + 1)[EVENT_TIME] / model[_TICK_DT]) - 1
+    if t < model[_EFFICIENCY_CHANGE]:
+        until = min(until, math.floor(model[_EFFICIENCY_CHANGE] / model[_TICK_DT]) - 1)
+    work[_W_BODY_UNTIL] = max(until, k + 1)
 
 
 @kernel
@@ -294,7 +307,8 @@ def plant_tick(k: int, rotor_speeds: np.ndarray, state: np.ndarray, model: np.nd
     acceleration: OUT_ACCEL); ground contact; the odometry of the new state (OUT_MEASURED, OUT_TRUE,
     OUT_SENSED); check divergence. work: the effects' state, and the true plant of tick k
     (WORK_BODY: mass, inertia, CoG, efficiencies), which the tick computes first (plant_at)."""
-    plant_at(k, model, work)
+    if k == 0 or k >= work[_W_BODY_UNTIL]:
+        plant_at(k, model, work)
     body = work[WORK_BODY]
     wrench = out[OUT_WRENCH]
     env = work[_W_ENV]
