@@ -22,6 +22,7 @@ import pytest
 
 from conftest import in_namespace
 from quad_run.paths import CONFIG_DIR
+from quad_run.sweep.engine import PACKAGES
 from quad_run.sweep.sampling import run_table, unit_points
 from quad_run.sweep.spec import Sampling, load_spec
 from quad_run.sweep.store import RUN_COLUMNS, read_rows
@@ -240,9 +241,9 @@ def test_a_started_local_cluster_gives_the_same_table_bit_for_bit_by_address_by_
         result = sweep(write(tmp_path, TINY), tmp_path / "out", "--address", f"127.0.0.1:{port}")
         assert result.returncode == 0, result.stderr
         assert table(tmp_path / "out") == one_worker
-        # the job's runtime environment: the five packages, unpacked by the cluster for its workers
+        # the job's runtime environment: the product's packages, unpacked by the cluster for its workers
         unpacked = {p.name for p in Path(ray_dir).glob("session_*/runtime_resources/py_modules_files/*/*")}
-        assert {"quad_msgs_py", "quad_sim", "quad_mrac", "quad_bag", "quad_run"} <= unpacked, unpacked
+        assert set(PACKAGES) <= unpacked, unpacked
         # auto: the cluster `ray start` recorded in its temporary directory (not any Ray process found)
         env = {k: v for k, v in ENV.items() if k != "RAY_ADDRESS"}
         auto = subprocess.run([sys.executable, "-m", "quad_run.cli.sweep", str(tmp_path / "spec.yaml"), "--out",

@@ -24,7 +24,7 @@ from typing import Callable, Iterable
 
 from quad_run.sweep.flight import COMPOSED, GRAPH, FlightTask, failed_row, run_flight
 
-PACKAGES = ("quad_msgs_py", "quad_sim", "quad_mrac", "quad_bag", "quad_run")
+PACKAGES = ("quad_msgs_py", "quad_lockstep", "quad_sim", "quad_mrac", "quad_bag", "quad_run")
 OBJECT_STORE_BYTES = 80 * 1024 * 1024  # Ray's minimum is 75 MiB; rows are tiny
 TASK_RETRIES = 2  # Ray re-runs a task whose worker process died this many times
 GRAPH_CPUS = 2  # a graph run (six processes in lockstep) keeps about two cores busy
