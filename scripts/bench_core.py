@@ -96,7 +96,7 @@ def main() -> None:
 
     def plant() -> None:
         sim = loop.simulator
-        sim.status, sim.k = RUNNING, 0
+        sim.status, sim.k = RUNNING, 1000  # a tick after the first: the node pays its bookkeeping
         sim.step(rotor_speeds)
 
     steps = {

@@ -147,6 +147,7 @@ WORK = Packed()
 WORK_BODY = WORK.part("body", SCHEDULE.size)  # the true plant of the tick (SCHEDULE layout)
 _W_SCALES = WORK.part("scales", N_SCALES)  # the scenario's scales of the tick (quad_sim.scenario)
 _W_BODY_UNTIL = WORK.index("body_until")  # the first tick whose body may differ from WORK_BODY's
+_W_PARAMS_CHANGED = WORK.index("params_changed")  # 1: the tick's mass or inertia differs from the last tick's
 _W_ENV = WORK.part("env", ENV_SIZE)  # wind, CoG offset of the tick: quad_sim.dynamics.derivative's env
 _W_TURBULENCE = WORK.part("turbulence", N_TURBULENCE)  # Dryden filter states
 _W_SCRATCH = WORK.part("turbulence_scratch", N_TURBULENCE)
@@ -199,10 +200,15 @@ def plant_at(k: int, model: np.ndarray, work: np.ndarray) -> None:
             for n in range(N_SCALES):
                 scales[n] = before[n] + f * (after[n] - before[n])
     body = work[WORK_BODY]
-    body[SCHEDULE_MASS] = model[_VEHICLE_MASS] * scales[SCALE_MASS]
+    mass = model[_VEHICLE_MASS] * scales[SCALE_MASS]
+    changed = mass != body[SCHEDULE_MASS]
+    body[SCHEDULE_MASS] = mass
     inertia, vehicle_inertia = body[SCHEDULE_INERTIA], model[_VEHICLE_INERTIA]
     for n in range(3):
-        inertia[n] = scales[SCALE_INERTIA] * vehicle_inertia[n]
+        value = scales[SCALE_INERTIA] * vehicle_inertia[n]
+        changed = changed or value != inertia[n]
+        inertia[n] = value
+    work[_W_PARAMS_CHANGED] = 1.0 if changed and k > 0 else 0.0
     body[SCHEDULE_COG] = scales[SCALE_COG]
     body[SCHEDULE_EFFICIENCY] = (model[_EFFICIENCY_AFTER] if t >= model[_EFFICIENCY_CHANGE]
                                  else model[_EFFICIENCY_BEFORE])
@@ -309,6 +315,8 @@ def plant_tick(k: int, rotor_speeds: np.ndarray, state: np.ndarray, model: np.nd
     (WORK_BODY: mass, inertia, CoG, efficiencies), which the tick computes first (plant_at)."""
     if k == 0 or k >= work[_W_BODY_UNTIL]:
         plant_at(k, model, work)
+    else:
+        work[_W_PARAMS_CHANGED] = 0.0
     body = work[WORK_BODY]
     wrench = out[OUT_WRENCH]
     env = work[_W_ENV]
@@ -480,10 +488,9 @@ class Simulator:
         """Bookkeeping after ticks up to k - 1 were integrated by the tick kernel (here or in the
         offline lockstep): time, the mass and inertia of tick k - 1, status and reason."""
         last = k - 1
-        body = self.work[WORK_BODY]  # the true plant of tick k - 1, the last integrated
-        self.params_changed = last > 0 and (body[SCHEDULE_MASS] != self.mass
-                                            or bool(np.any(body[SCHEDULE_INERTIA] != self.inertia)))
+        self.params_changed = last > 0 and self.work[_W_PARAMS_CHANGED] != 0.0  # tick k - 1's against k - 2's
         if self.params_changed or last == 0:
+            body = self.work[WORK_BODY]  # the true plant of tick k - 1, the last integrated
             self.mass = float(body[SCHEDULE_MASS])
             self.inertia[:] = body[SCHEDULE_INERTIA]
         self.k = k
