@@ -328,9 +328,10 @@ def test_a_strangers_flood_beyond_the_history_depth_never_pushes_a_genuine_input
     try:
         assert flooder.stdout.readline() == "acked\n"  # every message is in the node's queue (or was dropped)
         g.pub[ODOM.name].publish(good(ODOM.name, 0))
-        g.spin_until(lambda: node.rejected >= n)  # every foreign one (and any other a shared domain brought)
+        # the genuine reference computes tick 0; how many foreign ones arrive is the flooder's writer's
+        # business (its keep-last history drops what the reader had not acknowledged yet)
         g.spin_until(lambda: g.got[ACCEL_CMD.name])
-        assert codecs.stamp_of(g.got[ACCEL_CMD.name][0]) == 0
+        assert codecs.stamp_of(g.got[ACCEL_CMD.name][0]) == 0 and node.rejected > 0
     finally:
         flooder.kill()
         flooder.wait()
