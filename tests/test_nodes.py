@@ -220,6 +220,8 @@ def test_trajectory_generator_publishes_one_position_tick_ahead(ctx):
             through[S.REF_YAW] = decoded_ref(codecs.ReferenceEncoder().encode(0, ref))[S.REF_YAW]
             assert np.array_equal(decoded_ref(data), through)
         assert node.get_clock().now().nanoseconds == SCHEDULE.stamp(3)  # its clock follows its ticks
+        assert node.get_parameter("use_sim_time").value  # on sim time, yet no subscription to /clock
+        assert CLOCK.name not in {subscription.topic_name for subscription in node.subscriptions}
     finally:
         d.close()
 

@@ -7,7 +7,7 @@ from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.time import Time
 
-from quad_msgs_py.topics import SIMULATOR
+from quad_msgs_py.topics import CLOCK, SIMULATOR
 
 
 class SimClock:
@@ -15,8 +15,8 @@ class SimClock:
     publish: /clock is an output, for outside tools; a stranger's /clock moves no node's time).
 
     rclpy's TimeSource would move a use_sim_time node's clock on every /clock message, anyone's; a
-    node adopted here keeps ROS time (use_sim_time) but its TimeSource is detached, and ``set``
-    moves every adopted clock to the stamp of the tick being computed."""
+    node adopted here keeps ROS time (use_sim_time) but loses its TimeSource's /clock subscription,
+    and ``set`` moves every adopted clock to the stamp of the tick being computed."""
 
     def __init__(self) -> None:
         self.clocks: list[Any] = []
@@ -25,7 +25,9 @@ class SimClock:
         """Take over ``node``'s clock if it runs on sim time; returns whether it does."""
         if not node.get_parameter("use_sim_time").value:
             return False
-        node._time_source.detach_node()  # noqa: SLF001 (its /clock subscription; rclpy has no public accessor)
+        for subscription in list(node.subscriptions):  # only the TimeSource's, before the node makes its own
+            if subscription.topic_name == CLOCK.name:
+                node.destroy_subscription(subscription)
         self.clocks.append(node.get_clock())
         return True
 
