@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 
 from conftest import CONFIG, PYTHON, ROOT
 from quad_run.launcher.graph import ALL_NODES, parameter_classes, prepare
-from quad_msgs_py.parameters import ConfigError, ParameterError, apply_changes, parse_override
+from quad_msgs_py.parameters import ConfigError, ParameterError, apply_changes, leaf_fields, parse_override
 from quad_run.run_config import CONTROL_NODES, load_run_config
 
 pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
@@ -31,16 +31,9 @@ INT64 = 2**63
 FAST = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
-def leaves(cls: type, prefix: str = "") -> list[tuple[str, dataclasses.Field, typing.Any]]:
+def leaves(cls: type) -> list[tuple[str, dataclasses.Field, typing.Any]]:
     """(dotted name, field, type) of every leaf parameter of a parameter dataclass."""
-    hints = typing.get_type_hints(cls)
-    out = []
-    for f in dataclasses.fields(cls):
-        if dataclasses.is_dataclass(hints[f.name]):
-            out += leaves(hints[f.name], prefix + f.name + ".")
-        else:
-            out.append((prefix + f.name, f, hints[f.name]))
-    return out
+    return [(name, f, typ) for name, (f, typ) in leaf_fields(cls).items()]
 
 
 PARAMETERS = [(node, *leaf) for node in ALL_NODES for cls in parameter_classes(node) for leaf in leaves(cls)]

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from quad_msgs_py.rates import LockstepRates
-from quad_mrac.attitude_controller_template import AttitudeControllerParams, AttitudePidParams
-from quad_mrac.attitude_controllers.pid import PidAttitudeController
+from quad_mrac.attitude_controller_template import AttitudeControllerParams
+from quad_mrac.attitude_controllers.pid import AttitudePidParams, PidAttitudeController
 from quad_mrac.flatness import FlatnessConverter, FlatnessParams
 from quad_mrac.position_controller_template import PositionControllerParams
 from quad_mrac.position_controllers.pid import PidPositionController
@@ -135,7 +135,7 @@ AP = AttitudePidParams()
 
 
 def attitude_pid(**pid):
-    return PidAttitudeController(AttitudeControllerParams(mode="pid", pid=AttitudePidParams(**pid)), LockstepRates())
+    return PidAttitudeController(AttitudeControllerParams(mode="pid", modes={"pid": AttitudePidParams(**pid)}), LockstepRates())
 
 
 def test_torque_sign_and_value_per_axis():

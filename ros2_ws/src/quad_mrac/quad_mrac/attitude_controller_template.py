@@ -10,13 +10,13 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Callable, ClassVar
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 
 from quad_msgs_py.jit import Workspace
 from quad_msgs_py.rates import LockstepRates
-from quad_msgs_py.parameters import spec
+from quad_msgs_py.parameters import groups, spec
 from quad_mrac.registry import Registry
 from quad_mrac.position_controller_template import NeuralNetworkParams, ReferenceModelParams
 from quad_msgs_py.vehicle_params import RotorParams
@@ -39,30 +39,14 @@ class AttitudeMracParams:
 
 
 @dataclass
-class AttitudePidParams:
-    """ParrotMinidroneHover attitude loop (classic layout), ENU/FLU signs.
-
-    Values: MathWorks' Parrot minidrone model (controllerVars.m)."""
-    kp_roll: float = spec(0.01, minimum=0.0, unit="N m/rad", live=True)  # proportional gain of roll
-    ki_roll: float = spec(0.01, minimum=0.0, unit="N m/(rad s)", live=True)  # integral gain of roll
-    kd_roll: float = spec(0.0028, minimum=0.0, unit="N m/(rad/s)", live=True)  # on the body rate p
-    kp_pitch: float = spec(0.013, minimum=0.0, unit="N m/rad", live=True)  # proportional gain of pitch
-    ki_pitch: float = spec(0.01, minimum=0.0, unit="N m/(rad s)", live=True)  # integral gain of pitch
-    kd_pitch: float = spec(0.002, minimum=0.0, unit="N m/(rad/s)", live=True)  # on the body rate q
-    integrator_limit: float = spec(2.0, minimum=0.0, unit="rad s", live=True)  # clamp of the integrator state
-    integrator_leak: float = spec(0.001, minimum=0.0, unit="1/s", live=True)  # integrator input e - leak * state
-    kp_yaw: float = spec(0.004, minimum=0.0, unit="N m/rad", live=True)  # proportional gain of yaw
-    kd_yaw: float = spec(0.0012, minimum=0.0, unit="N m/(rad/s)", live=True)  # on the body rate r
-
-
-@dataclass
 class AttitudeControllerParams:
     """Parameters of the `attitude_controller` node."""
     mode: str = spec("mrac_nn", choices=ATTITUDE_CONTROLLERS)  # control law (quad_mrac.attitude_controllers)
     nominal_inertia: tuple[float, ...] = spec((2.9e-5, 3.585e-5, 5.0e-5), exclusive_minimum=0.0,
                                               length=3, unit="kg m^2")  # I_bar diagonal known to the controller
     mrac: AttitudeMracParams = spec(default_factory=AttitudeMracParams)
-    pid: AttitudePidParams = spec(default_factory=AttitudePidParams)
+    # Each mode's own parameters, `<mode>.*` (a mode's Params: pid's AttitudePidParams)
+    modes: dict[str, Any] = groups(ATTITUDE_CONTROLLERS.parameter_groups)
     rotor: RotorParams = spec(default_factory=RotorParams)  # geometry and limits the mixer assumes
 
 
@@ -77,10 +61,12 @@ class AttitudeTelemetry:
 class AttitudeController(ABC):
     """An attitude control law: measured state and attitude command in, body torques out.
 
-    A subclass sets ``mode`` and implements :meth:`build`; the rest is shared.
+    A subclass sets ``mode`` and implements :meth:`build`; the rest is shared. One that sets
+    ``Params`` reads its own parameters as ``self.own`` (a subclass of it reads the same group).
     """
 
     mode: ClassVar[str]
+    Params: ClassVar[type | None] = None  # this mode's own parameters, attitude_controller.<mode>.* (a parameter dataclass)
     tuned_fields: ClassVar[tuple[str, ...]] = ()  # workspace fields computed from live parameters (controller_workspace.retune)
 
     def __init_subclass__(cls, **kwargs) -> None:
@@ -90,6 +76,8 @@ class AttitudeController(ABC):
 
     def __init__(self, params: AttitudeControllerParams, rates: LockstepRates) -> None:
         self.params, self.rates = params, rates
+        group = ATTITUDE_CONTROLLERS.group_of(type(self))
+        self.own = None if group is None else params.modes[group]  # the instance of Params, or None
         self.dt = rates.tick_dt  # controller step [s]
         self.kernel, self.ws = self.build()
         ws = self.ws

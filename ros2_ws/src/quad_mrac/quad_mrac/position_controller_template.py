@@ -9,13 +9,13 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Callable, ClassVar
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 
 from quad_msgs_py.jit import Workspace
 from quad_msgs_py.rates import LockstepRates
-from quad_msgs_py.parameters import ParameterError, spec
+from quad_msgs_py.parameters import ParameterError, groups, spec
 from quad_mrac.registry import Registry
 
 POSITION_CONTROLLERS: Registry[PositionController] = Registry(
@@ -57,22 +57,6 @@ class AdaptiveBaselineParams:
 
 
 @dataclass
-class PositionPidParams:
-    """ParrotMinidroneHover position and altitude loops (classic layout), in our ENU frame.
-
-    Values: MathWorks' Parrot minidrone model (controllerVars.m)."""
-    kp_xy: float = spec(0.24, minimum=0.0, unit="rad/m", live=True)  # tilt per heading-frame position error
-    kd_xy: float = spec(0.1, minimum=0.0, unit="rad/(m/s)", live=True)  # tilt per heading-frame velocity
-    xy_error_limit: float = spec(3.0, exclusive_minimum=0.0, unit="m", live=True)  # saturation of the XY error
-    kp_z: float = spec(0.8, minimum=0.0, unit="N/m", live=True)  # thrust per altitude error
-    kd_z: float = spec(0.3, minimum=0.0, unit="N/(m/s)", live=True)  # thrust per vertical speed
-    # Mass of the PID's gravity feed-forward w0 = m g. The article does not say which mass it fed
-    # the PID; default: the Mambo's true 0.063 kg, for which MathWorks set the gains.
-    mass: float = spec(0.063, exclusive_minimum=0.0, unit="kg")
-    thrust_limit: float = spec(1.20204, exclusive_minimum=0.0, unit="N")  # total thrust saturation
-
-
-@dataclass
 class PositionControllerParams:
     """Parameters of the `position_controller` node."""
     mode: str = spec("case1", choices=POSITION_CONTROLLERS)  # control law (quad_mrac.position_controllers)
@@ -84,8 +68,8 @@ class PositionControllerParams:
     lyapunov_q: float = spec(1.0, exclusive_minimum=0.0, unit="-", live=True)  # Q = lyapunov_q I_6 of A_ref'P + P A_ref = -Q
     reference_model: ReferenceModelParams = spec(default_factory=ReferenceModelParams)
     nn: NeuralNetworkParams = spec(default_factory=NeuralNetworkParams)
-    case2: AdaptiveBaselineParams = spec(default_factory=AdaptiveBaselineParams)
-    pid: PositionPidParams = spec(default_factory=PositionPidParams)
+    # Each mode's own parameters, `<mode>.*` (a mode's Params: case2's AdaptiveBaselineParams, pid's PositionPidParams)
+    modes: dict[str, Any] = groups(POSITION_CONTROLLERS.parameter_groups)
 
     def validate(self, node: str) -> None:
         """Cross-field checks (single fields are checked by their spec)."""
@@ -106,10 +90,12 @@ class PositionTelemetry:
 class PositionController(ABC):
     """A position control law: measured state and reference in, u = (u_x, u_y, u_z) of eq (11) out.
 
-    A subclass sets ``mode`` and implements :meth:`build`; the rest is shared.
+    A subclass sets ``mode`` and implements :meth:`build`; the rest is shared. One that sets
+    ``Params`` reads its own parameters as ``self.own`` (a subclass of it reads the same group).
     """
 
     mode: ClassVar[str]
+    Params: ClassVar[type | None] = None  # this mode's own parameters, position_controller.<mode>.* (a parameter dataclass)
     uses_nn: ClassVar[bool] = False  # its Delta_hat is an NN output (analysis shows the NN's panels)
     tuned_fields: ClassVar[tuple[str, ...]] = ()  # workspace fields computed from live parameters (controller_workspace.retune)
 
@@ -120,6 +106,8 @@ class PositionController(ABC):
 
     def __init__(self, params: PositionControllerParams, rates: LockstepRates) -> None:
         self.params, self.rates = params, rates
+        group = POSITION_CONTROLLERS.group_of(type(self))
+        self.own = None if group is None else params.modes[group]  # the instance of Params, or None
         self.dt = rates.position_dt  # controller step [s]
         self.kernel, self.ws = self.build()
         ws = self.ws

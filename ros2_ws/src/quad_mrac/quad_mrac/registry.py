@@ -7,7 +7,9 @@ implementation is one new file and nothing else; a team's own package adds imple
 through Python entry points of the registry's group (ours: the ROS 2 pluginlib idea in Python), e.g.
 in its setup.py: ``entry_points={"quad_mrac.position_controllers": ["pd = my_pkg.pd"]}``. The
 parameter dataclasses take the registry as their ``choices``, so the allowed values, the parameter
-docs and the nodes always agree with what is installed.
+docs and the nodes always agree with what is installed. An implementation may declare parameters
+of its own (``Params``, a parameter dataclass): they are the group ``<key value>.*`` of the role's
+node (``position_controller.pid.kp_z``), found the same way.
 """
 from __future__ import annotations
 
@@ -49,6 +51,18 @@ class Registry(Generic[T]):
     def classes(self) -> dict[str, type[T]]:
         self._load()
         return dict(sorted(self._classes.items()))
+
+    def parameter_groups(self) -> dict[str, type]:
+        """{name: parameter dataclass} of the implementations that declare parameters of their own
+        (a ``Params`` class attribute), sorted by name: the groups of the role's parameters."""
+        return {name: cls.__dict__["Params"] for name, cls in self.classes().items()
+                if cls.__dict__.get("Params") is not None}
+
+    def group_of(self, cls: type) -> str | None:
+        """The parameter group ``cls`` reads: its own, or that of the nearest base class that declares
+        one (a law that extends another shares its parameters); None if no class declares one."""
+        owner = next((c for c in cls.__mro__ if c.__dict__.get("Params") is not None), None)
+        return None if owner is None else getattr(owner, self.key)
 
     def __getitem__(self, name: str) -> type[T]:
         return self.classes()[name]

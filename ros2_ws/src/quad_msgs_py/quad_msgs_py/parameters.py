@@ -10,6 +10,8 @@ Validation rules live in field metadata, built with :func:`spec`: ``choices``, `
 ``live`` (may change while the node runs; every other parameter is read-only once the node has
 started). The field's comment is its description (:func:`field_comments`), so the ROS parameter
 descriptor (quad_lockstep.ros_parameters) and docs/parameters.md come from one source.
+A field made with :func:`groups` holds one nested group per implementation of a role that declares
+its own parameters (a controller's ``pid.*``), named by the implementation, not by the field.
 Parameter changes scheduled on the simulated timeline (``--set-at``) are :class:`ScheduledChange`.
 """
 from __future__ import annotations
@@ -21,7 +23,7 @@ import re
 import typing
 from dataclasses import MISSING, dataclass, field, fields, is_dataclass, make_dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence, TypeVar
+from typing import Any, Callable, Iterator, Mapping, Sequence, TypeVar
 
 import yaml
 
@@ -70,8 +72,36 @@ def spec(default: Any = MISSING, *, default_factory: Any = MISSING, choices: tup
     return dataclasses.field(default=default, metadata=meta)
 
 
+def groups(declared: Callable[[], Mapping[str, type]]) -> Any:
+    """A field of one parameter group per name: ``declared()`` gives {name: parameter dataclass}
+    (a role's registry: each implementation that declares parameters, by its name). Its flat
+    parameters are ``NAME.FIELD`` (the field's own name is no part of them); its value is
+    {name: instance} (ours)."""
+    return dataclasses.field(default_factory=lambda: {name: cls() for name, cls in declared().items()},
+                             metadata={"groups": declared})
+
+
 def _field_types(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
+
+
+def _groups_of(f: dataclasses.Field) -> Mapping[str, type] | None:
+    """{name: dataclass} of a :func:`groups` field, else None."""
+    declared = f.metadata.get("groups")
+    return None if declared is None else declared()
+
+
+def nested(cls: type, prefix: str = "") -> Iterator[tuple[str, dataclasses.Field, Any]]:
+    """(dotted name, field, type) of each field of ``cls`` in order, a :func:`groups` field as one
+    entry per group (name ``prefix + NAME``, type its dataclass)."""
+    hints = _field_types(cls)
+    for f in fields(cls):
+        declared = _groups_of(f)
+        if declared is None:
+            yield prefix + f.name, f, hints[f.name]
+            continue
+        for name, group in declared.items():
+            yield prefix + name, f, group
 
 
 def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
@@ -80,7 +110,10 @@ def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
     for f in fields(obj):
         value = getattr(obj, f.name)
         name = prefix + f.name
-        if is_dataclass(value):
+        if "groups" in f.metadata:
+            for group, member in value.items():
+                out.update(flatten(member, prefix + group + "."))
+        elif is_dataclass(value):
             out.update(flatten(value, name + "."))
         elif isinstance(value, tuple):
             out[name] = list(value)
@@ -91,13 +124,16 @@ def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
 
 def leaf_fields(cls: type, prefix: str = "") -> dict[str, tuple[dataclasses.Field, Any]]:
     """{dotted name: (field, type)} of every flat parameter of the parameter dataclass ``cls``."""
-    hints = _field_types(cls)
     out: dict[str, tuple[dataclasses.Field, Any]] = {}
-    for f in fields(cls):
-        if is_dataclass(hints[f.name]):
-            out.update(leaf_fields(hints[f.name], prefix + f.name + "."))
+    for name, f, typ in nested(cls, prefix):
+        if is_dataclass(typ):
+            inner = leaf_fields(typ, name + ".")
+            twice = sorted(set(inner) & set(out))
+            if twice:
+                raise ValueError(f"parameter '{twice[0]}' is declared twice (a group named like a field?)")
+            out.update(inner)
         else:
-            out[prefix + f.name] = (f, hints[f.name])
+            out[name] = (f, typ)
     return out
 
 
@@ -135,14 +171,13 @@ def field_comments(cls: type) -> dict[str, str]:
 def descriptions(cls: type, prefix: str = "") -> dict[str, str]:
     """{dotted name: the field's comment, then its unit in brackets} for every flat parameter."""
     comments = field_comments(cls)
-    hints = _field_types(cls)
     out: dict[str, str] = {}
-    for f in fields(cls):
-        if is_dataclass(hints[f.name]):
-            out.update(descriptions(hints[f.name], prefix + f.name + "."))
+    for name, f, typ in nested(cls, prefix):
+        if is_dataclass(typ):
+            out.update(descriptions(typ, name + "."))
         else:
             unit = f.metadata.get("unit")
-            out[prefix + f.name] = " ".join(p for p in (comments.get(f.name, ""), f"[{unit}]" if unit else "") if p)
+            out[name] = " ".join(p for p in (comments.get(f.name, ""), f"[{unit}]" if unit else "") if p)
     return out
 
 
@@ -276,7 +311,10 @@ def _override(base: T, values: Mapping[str, Any], node: str, prefix: str) -> T:
     changes: dict[str, Any] = {}
     for f in fields(base):
         name = prefix + f.name
-        if is_dataclass(hints[f.name]):
+        if "groups" in f.metadata:
+            changes[f.name] = {group: _override(member, values, node, prefix + group + ".")
+                               for group, member in getattr(base, f.name).items()}
+        elif is_dataclass(hints[f.name]):
             changes[f.name] = _override(getattr(base, f.name), values, node, name + ".")
         elif name in values:
             changes[f.name] = _check(node, name, f, hints[f.name], values[name])

@@ -10,6 +10,7 @@ tau_roll, so every axis keeps MATLAB's signs. Output: body torques; the mixer is
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -18,7 +19,26 @@ from quad_msgs_py.jit import Fields, controller_kernel, kernel, view1, view2
 from quad_mrac.controller_workspace import HEAD, OUT, head_specs
 from quad_mrac.attitude_controller_template import AttitudeController
 from quad_msgs_py.frames import wrap_angle
+from quad_msgs_py.parameters import spec
 from quad_msgs_py.state import EULER, BODY_RATES
+
+
+@dataclass
+class AttitudePidParams:
+    """ParrotMinidroneHover attitude loop (classic layout), ENU/FLU signs.
+
+    Values: MathWorks' Parrot minidrone model (controllerVars.m)."""
+    kp_roll: float = spec(0.01, minimum=0.0, unit="N m/rad", live=True)  # proportional gain of roll
+    ki_roll: float = spec(0.01, minimum=0.0, unit="N m/(rad s)", live=True)  # integral gain of roll
+    kd_roll: float = spec(0.0028, minimum=0.0, unit="N m/(rad/s)", live=True)  # on the body rate p
+    kp_pitch: float = spec(0.013, minimum=0.0, unit="N m/rad", live=True)  # proportional gain of pitch
+    ki_pitch: float = spec(0.01, minimum=0.0, unit="N m/(rad s)", live=True)  # integral gain of pitch
+    kd_pitch: float = spec(0.002, minimum=0.0, unit="N m/(rad/s)", live=True)  # on the body rate q
+    integrator_limit: float = spec(2.0, minimum=0.0, unit="rad s", live=True)  # clamp of the integrator state
+    integrator_leak: float = spec(0.001, minimum=0.0, unit="1/s", live=True)  # integrator input e - leak * state
+    kp_yaw: float = spec(0.004, minimum=0.0, unit="N m/rad", live=True)  # proportional gain of yaw
+    kd_yaw: float = spec(0.0012, minimum=0.0, unit="N m/(rad/s)", live=True)  # on the body rate r
+
 
 _ANGLE = EULER.start
 _RATE = BODY_RATES.start
@@ -52,16 +72,17 @@ def pid_attitude_step(state: np.ndarray, command: np.ndarray, buf: np.ndarray, l
 
 
 class PidAttitudeController(AttitudeController):
-    """ParrotMinidroneHover attitude PID, parameters AttitudeControllerParams.pid.
+    """ParrotMinidroneHover attitude PID, parameters attitude_controller.pid.*.
 
     Workspace fields: ``gains`` (3 x 3: kp, ki, kd per roll, pitch, yaw), ``integral`` (integrator
     states of roll, pitch; yaw unused) [rad s]."""
 
     mode: ClassVar[str] = "pid"
+    Params = AttitudePidParams
     tuned_fields = ("gains", "constants")
 
     def build(self):
-        p = self.params.pid
+        p = self.own
         gains = np.array([[p.kp_roll, p.ki_roll, p.kd_roll],
                           [p.kp_pitch, p.ki_pitch, p.kd_pitch],
                           [p.kp_yaw, 0.0, p.kd_yaw]])

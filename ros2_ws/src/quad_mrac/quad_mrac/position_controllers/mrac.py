@@ -12,7 +12,7 @@ from quad_msgs_py.jit import controller_kernel, kernel, view1
 from quad_mrac.controller_workspace import OUT
 from quad_mrac.mrac_law import (NN_INPUTS_WITH_CONTROL, NN_INPUTS_WITHOUT_CONTROL, R, SCRATCH, TUNED_FIELDS, U,
                                 X_P, MracSetup, mrac_step, mrac_workspace, nn_inputs)
-from quad_mrac.position_controller_template import PositionController
+from quad_mrac.position_controller_template import AdaptiveBaselineParams, PositionController
 from quad_msgs_py.kinematics import inertial_velocity
 
 
@@ -51,7 +51,7 @@ class MracPositionController(PositionController):
             axes=3, dt=self.dt, reference_model=p.reference_model, lyapunov_q=p.lyapunov_q,
             nn=p.nn if self.uses_nn else None,
             n_nn_inputs=NN_INPUTS_WITH_CONTROL if self.nn_sees_control else NN_INPUTS_WITHOUT_CONTROL,
-            case2=p.case2 if self.adjustable_baseline else None)
+            case2=self.own if self.adjustable_baseline else None)
 
     def build(self):
         return position_mrac_step, mrac_workspace(self.setup())
@@ -66,6 +66,7 @@ class BaselinePositionController(MracPositionController):
 class Case2PositionController(MracPositionController):
     """Case II: adjustable baseline (18) with theta, V, W adjusted by (22); 9 NN inputs."""
     mode = "case2"
+    Params = AdaptiveBaselineParams
     adjustable_baseline = True
     nn_sees_control = False
     tuned_fields = TUNED_FIELDS  # theta is adapted by (22): state

@@ -18,6 +18,7 @@ the inverse of (7) with the converter's nominal mass, so the converter gives the
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
@@ -26,12 +27,29 @@ from quad_msgs_py.jit import Fields, controller_kernel, kernel, view1
 from quad_mrac.controller_workspace import HEAD, OUT, head_specs
 from quad_mrac.flatness import acceleration_from_attitude
 from quad_mrac.position_controller_template import PositionController, PositionControllerParams
+from quad_msgs_py.parameters import spec
 from quad_msgs_py.kinematics import inertial_velocity
 from quad_msgs_py.state import ATT_PITCH, ATT_ROLL, ATT_SIZE, ATT_THRUST, ATT_YAW, REF_YAW, YAW, Z
 
 # Layout of the coefficient array of pid_position_law.
 KP_XY, KD_XY, XY_LIMIT, KP_Z, KD_Z, WEIGHT, THRUST_LIMIT, NOMINAL_MASS, GRAVITY, GRAVITY_FF = range(10)
 N_COEFFICIENTS = 10
+
+
+@dataclass
+class PositionPidParams:
+    """ParrotMinidroneHover position and altitude loops (classic layout), in our ENU frame.
+
+    Values: MathWorks' Parrot minidrone model (controllerVars.m)."""
+    kp_xy: float = spec(0.24, minimum=0.0, unit="rad/m", live=True)  # tilt per heading-frame position error
+    kd_xy: float = spec(0.1, minimum=0.0, unit="rad/(m/s)", live=True)  # tilt per heading-frame velocity
+    xy_error_limit: float = spec(3.0, exclusive_minimum=0.0, unit="m", live=True)  # saturation of the XY error
+    kp_z: float = spec(0.8, minimum=0.0, unit="N/m", live=True)  # thrust per altitude error
+    kd_z: float = spec(0.3, minimum=0.0, unit="N/(m/s)", live=True)  # thrust per vertical speed
+    # Mass of the PID's gravity feed-forward w0 = m g. The article does not say which mass it fed
+    # the PID; default: the Mambo's true 0.063 kg, for which MathWorks set the gains.
+    mass: float = spec(0.063, exclusive_minimum=0.0, unit="kg")
+    thrust_limit: float = spec(1.20204, exclusive_minimum=0.0, unit="N")  # total thrust saturation
 
 
 @kernel
@@ -56,10 +74,10 @@ def pid_position_law(state: np.ndarray, reference: np.ndarray, c: np.ndarray, ve
                                c[NOMINAL_MASS], c[GRAVITY_FF] != 0.0, c[GRAVITY], u)
 
 
-def pid_fields(params: PositionControllerParams) -> tuple:
-    """The PID's workspace fields {name: (shape, value)}: coefficients of pid_position_law, world
-    velocity R V^b [m/s] and the PID's own attitude command (roll_d, pitch_d, yaw_d, T) of the step."""
-    pid = params.pid
+def pid_fields(params: PositionControllerParams, pid: PositionPidParams) -> dict:
+    """The PID's workspace fields {name: (shape, value)}: coefficients of pid_position_law from the
+    gains ``pid`` and the node's shared values, world velocity R V^b [m/s] and the PID's own attitude
+    command (roll_d, pitch_d, yaw_d, T) of the step."""
     c = np.zeros(N_COEFFICIENTS)
     c[[KP_XY, KD_XY, XY_LIMIT, KP_Z, KD_Z]] = pid.kp_xy, pid.kd_xy, pid.xy_error_limit, pid.kp_z, pid.kd_z
     c[WEIGHT] = pid.mass * params.gravity
@@ -87,11 +105,12 @@ def pid_step(state: np.ndarray, reference: np.ndarray, buf: np.ndarray, lay: np.
 
 
 class PidPositionController(PositionController):
-    """ParrotMinidroneHover position + altitude PID, parameters PositionControllerParams.pid
+    """ParrotMinidroneHover position + altitude PID, parameters position_controller.pid.*
     (params.gravity_feedforward, shared with the converter: u then excludes g)."""
 
     mode: ClassVar[str] = "pid"
+    Params = PositionPidParams
     tuned_fields = ("coefficients",)
 
     def build(self):
-        return pid_step, PID.workspace({**head_specs(), **pid_fields(self.params)})
+        return pid_step, PID.workspace({**head_specs(), **pid_fields(self.params, self.own)})

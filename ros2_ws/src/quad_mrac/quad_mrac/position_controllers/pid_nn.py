@@ -15,7 +15,7 @@ from quad_mrac.mrac_law import (MRAC, NN_INPUTS_WITH_CONTROL, TUNED_FIELDS, U, U
                                 mrac_workspace)
 from quad_mrac.position_controller_template import PositionController
 from quad_mrac.position_controllers.mrac import position_inputs
-from quad_mrac.position_controllers.pid import declare_pid_fields, pid_fields, pid_position_law
+from quad_mrac.position_controllers.pid import PidPositionController, declare_pid_fields, pid_fields, pid_position_law
 
 PID_NN, COEFFICIENTS, VELOCITY, ATTITUDE = declare_pid_fields(MRAC)  # the PID's fields after the MRAC ones
 
@@ -42,4 +42,4 @@ class PidNnPositionController(PositionController):
         setup = MracSetup(axes=3, dt=self.dt, reference_model=p.reference_model,
                           lyapunov_q=p.lyapunov_q, nn=p.nn, n_nn_inputs=NN_INPUTS_WITH_CONTROL,
                           case2=None, external_baseline=True)
-        return pid_nn_step, mrac_workspace(setup, PID_NN, pid_fields(p))
+        return pid_nn_step, mrac_workspace(setup, PID_NN, pid_fields(p, p.modes[PidPositionController.mode]))

@@ -42,7 +42,10 @@ def rows(obj: object, prefix: str = "") -> list[tuple[str, str, str, str, str, s
     out = []
     for f in dataclasses.fields(obj):
         value = getattr(obj, f.name)
-        if dataclasses.is_dataclass(value):
+        if "groups" in f.metadata:  # a role's implementations' own parameters (quad_msgs_py.parameters.groups)
+            for group, member in value.items():
+                out.extend(rows(member, prefix + group + "."))
+        elif dataclasses.is_dataclass(value):
             out.extend(rows(value, prefix + f.name + "."))
         else:
             shown = list(value) if isinstance(value, tuple) else value

@@ -55,7 +55,7 @@ def case1_vs_case2(rep: Reproduction) -> str:
 
 def pid_block(rep: Reproduction) -> str:
     cfg = load_run_config(T10, EXPERIMENTS["pid"])
-    pid, sim = cfg.position_controller.pid, cfg.simulator
+    pid, sim = cfg.position_controller.modes["pid"], cfg.simulator
     g = sim.vehicle.gravity
     heavy = sim.vehicle.mass * sim.scenario.initial_mass_scale
     light = sim.vehicle.mass * sim.scenario.event_mass_scale[0]
@@ -151,7 +151,7 @@ def yaw_block(rep: Reproduction) -> str:
 
 def case2_block(rep: Reproduction) -> str:
     cfg = load_run_config(T10, EXPERIMENTS["case2_zero"])
-    c2 = cfg.position_controller.case2
+    c2 = cfg.position_controller.modes["case2"]
     rows = []
     for name in ("case2_zero", "case2_baseline"):
         for sign in ("printed", "stabilizing"):
