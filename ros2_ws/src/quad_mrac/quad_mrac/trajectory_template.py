@@ -12,11 +12,11 @@ from __future__ import annotations
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
-from typing import Callable, ClassVar
+from typing import Any, Callable, ClassVar
 
 import numpy as np
 
-from quad_msgs_py.parameters import ParameterError, spec
+from quad_msgs_py.parameters import ParameterError, groups, spec
 from quad_mrac.registry import Registry
 
 TRAJECTORIES: Registry[Trajectory] = Registry("trajectory", "kind", "quad_mrac.trajectories", "quad_mrac.trajectories")
@@ -55,6 +55,8 @@ class TrajectoryParams:
     waypoint_x: tuple[float, ...] = spec((1.0, 1.0, 0.0, 0.0), unit="m")  # X of each waypoint, ours
     waypoint_y: tuple[float, ...] = spec((0.0, 1.0, 1.0, 0.0), unit="m")  # Y of each waypoint, ours
     waypoint_z: tuple[float, ...] = spec((1.1, 1.1, 1.1, 1.1), unit="m")  # Z of each waypoint, ours
+    # Each kind's own parameters, `<kind>.*` (a kind's Params; a team's through its entry point)
+    kinds: dict[str, Any] = groups(TRAJECTORIES.parameter_groups)
 
     def validate(self, node: str) -> None:
         """The waypoint tuples: one length, at least one waypoint, moves in time order, each over
@@ -77,9 +79,11 @@ class TrajectoryParams:
 
 
 class Trajectory(ABC):
-    """A reference r(t): a subclass sets ``kind`` and implements :meth:`build`."""
+    """A reference r(t): a subclass sets ``kind`` and implements :meth:`build`. One that sets
+    ``Params`` reads its own parameters as ``self.own``."""
 
     kind: ClassVar[str]
+    Params: ClassVar[type | None] = None  # this kind's own parameters, trajectory_generator.<kind>.* (a parameter dataclass)
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
@@ -88,6 +92,8 @@ class Trajectory(ABC):
 
     def __init__(self, params: TrajectoryParams) -> None:
         self.params = params
+        group = TRAJECTORIES.group_of(type(self))
+        self.own = None if group is None else params.kinds[group]  # the instance of Params, or None
         self.kernel, self.coefficients = self.build()
 
     @abstractmethod
