@@ -57,7 +57,7 @@ def startup() -> tuple[float, float]:
     """(wall, CPU) of a process that starts Python and imports analyze.py's modules."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "import quad_run.cli.analyze"],
+    subprocess.run([sys.executable, "-c", "import quad_offline.cli.analyze"],
                    check=True, cwd=ROOT)
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     return time.perf_counter() - start, (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
@@ -81,9 +81,9 @@ class Stopwatch:
 def stages(bag: Path, out: Path) -> dict[str, tuple[float, float]]:
     """The analysis' stages (wall, CPU): start-up in a fresh process, the rest in this one."""
     first = startup()
-    from quad_run.cli import analyze
-    from quad_run.analysis import bag_series as B
-    from quad_run.analysis import figures
+    from quad_offline.cli import analyze
+    from quad_offline.analysis import bag_series as B
+    from quad_offline.analysis import figures
     from quad_bag.reader import BagReader
     cfg, _ = analyze.bag_config(bag, None, [])
     watch = Stopwatch()

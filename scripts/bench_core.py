@@ -23,8 +23,8 @@ from pathlib import Path
 
 import numpy as np
 
-from quad_run.offline.closed_loop import ClosedLoop
-from quad_run.offline.experiments import EXPERIMENTS
+from quad_offline.closed_loop import ClosedLoop
+from quad_offline.experiments import EXPERIMENTS
 from quad_run.run_config import load_run_config
 from quad_msgs_py import state as S
 from quad_msgs_py.run_status import RUNNING

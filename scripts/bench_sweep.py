@@ -17,13 +17,13 @@ import tempfile
 import time
 from pathlib import Path
 
-from quad_run.offline.experiments import run_offline
+from quad_offline.experiments import run_offline
 from quad_run.paths import CONFIG_DIR
-from quad_run.sweep.engine import Engine
-from quad_run.sweep.flight import OFFLINE
-from quad_run.sweep.plan import plan
-from quad_run.sweep.spec import load_spec
-from quad_run.sweep.store import ResultStore
+from quad_studies.sweep.engine import Engine
+from quad_studies.sweep.flight import OFFLINE
+from quad_studies.sweep.plan import plan
+from quad_studies.sweep.spec import load_spec
+from quad_offline.analysis.sweep_store import ResultStore
 
 SPEC = """configs: [{config}]
 duration: {duration}

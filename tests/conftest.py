@@ -13,7 +13,7 @@ import pytest
 import rclpy
 from rclpy.context import Context
 
-from quad_run.launcher.domain import DomainLease
+from quad_launcher.domain import DomainLease
 from quad_run.paths import CONFIG_DIR, ROOT
 
 PYTHON = str(ROOT / ".venv" / "bin" / "python")  # the interpreter of subprocess runs (scripts/bootstrap.sh)
@@ -31,7 +31,7 @@ def pytest_configure(config: pytest.Config) -> None:
 
 @pytest.fixture
 def ros_domain():
-    """A ROS domain id no other run on this machine uses (quad_run.launcher.domain), for one test."""
+    """A ROS domain id no other run on this machine uses (quad_launcher.domain), for one test."""
     lease = DomainLease()
     yield lease.id
     lease.release()

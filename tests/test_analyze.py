@@ -20,15 +20,15 @@ import yaml
 from conftest import CONFIG, PYTHON, ROOT
 from quad_msgs_py.topics import ACCEL_CMD, ACCEL_TRUE, ODOM
 from quad_msgs_py.parameters import ConfigError, ParameterError
-from quad_run.analysis import metrics as M
-from quad_run.analysis.bag_series import (PER_POSITION_TICK, PER_TICK, PendingTopic, complete_ticks, read_recorded_run,
+from quad_offline.analysis import metrics as M
+from quad_offline.analysis.bag_series import (PER_POSITION_TICK, PER_TICK, PendingTopic, complete_ticks, read_recorded_run,
                                   recorded_metrics, series_from_bag)
-from quad_run.offline.closed_loop import ClosedLoop
-from quad_run.offline.experiments import EXPERIMENTS
-from quad_run.analysis import figures as F
-from quad_run.analysis.figures import OVERLAY_FIGURES, envelope, figures_for, mass_changes
+from quad_offline.closed_loop import ClosedLoop
+from quad_offline.experiments import EXPERIMENTS
+from quad_offline.analysis import figures as F
+from quad_offline.analysis.figures import OVERLAY_FIGURES, envelope, figures_for, mass_changes
 from quad_mrac.position_controller_template import POSITION_CONTROLLERS
-from quad_run.analysis.metrics import TimeSeries, compute_metrics, run_metrics
+from quad_offline.analysis.metrics import TimeSeries, compute_metrics, run_metrics
 from quad_run.run_config import load_run_config
 from quad_bag.reader import BagReader
 from quad_bag.writer import BagWriter

@@ -26,7 +26,7 @@ from rclpy.serialization import serialize_message
 from quad_faults.run import Run, bag_differences, bag_messages
 from quad_bag.recorder_params import event_order
 from quad_faults.intruders import Foreign, intruder_case, run_beside
-from quad_run.launcher.domain import DomainLease
+from quad_launcher.domain import DomainLease
 from quad_msgs_py import codecs
 from quad_lockstep import handshake as hs
 from quad_lockstep.endpoints import rclpy_qos

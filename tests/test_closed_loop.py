@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 
 from quad_msgs_py.parameters import parse_set_at
-from quad_run.offline.closed_loop import ClosedLoop
-from quad_run.offline.experiments import EXPERIMENTS, run_offline
-from quad_run.analysis.metrics import MetricsAccumulator, TimeSeries, run_metrics
+from quad_offline.closed_loop import ClosedLoop
+from quad_offline.experiments import EXPERIMENTS, run_offline
+from quad_offline.analysis.metrics import MetricsAccumulator, TimeSeries, run_metrics
 from quad_run.run_config import load_run_config
 from quad_msgs_py import state as S
 

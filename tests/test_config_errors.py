@@ -1,6 +1,6 @@
 """Bad configuration: every node's parameters and the config file.
 
-Property tests (hypothesis) in-process, against the launcher's validation (quad_run.launcher.graph
+Property tests (hypothesis) in-process, against the launcher's validation (quad_launcher.graph
 ``prepare``, which validates every node, the recorder included, with the nodes' own dataclasses)
 and the offline runner's (quad_run.run_config.load_run_config): a wrong type, an out-of-range
 value or an unknown name for any parameter of any node, and any corruption of the config file, is
@@ -21,7 +21,7 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from conftest import CONFIG, PYTHON, ROOT
-from quad_run.launcher.graph import ALL_NODES, parameter_classes, prepare
+from quad_launcher.graph import ALL_NODES, parameter_classes, prepare
 from quad_msgs_py.parameters import ConfigError, ParameterError, apply_changes, leaf_fields, parse_override
 from quad_run.run_config import CONTROL_NODES, load_run_config
 

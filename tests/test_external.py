@@ -14,8 +14,8 @@ from mcap_ros2.reader import read_ros2_messages
 from quad_msgs_py.parameters import ConfigError
 from quad_lockstep.run_token import RUN_NONCE_ENV, RUN_TOKEN_ENV
 from quad_msgs_py.topics import graph_name, in_namespace
-from quad_run.launcher.domain import DOMAIN_RANGE, DomainLease
-from quad_run.launcher.graph import check_namespace
+from quad_launcher.domain import DOMAIN_RANGE, DomainLease
+from quad_launcher.graph import check_namespace
 from rosbags.highlevel import AnyReader
 from scipy.spatial.transform import Rotation
 

@@ -17,8 +17,8 @@ import pytest
 
 from quad_bag.reader import BagReader
 from quad_msgs_py.topics import DIAGNOSTICS, DISTURBANCE, GRAPH_TOPICS, ODOM_TRUE, WIND
-from quad_run.launcher.domain import LOCK_DIR, DomainLease
-from quad_run.launcher.shm import PREFIX, SHM_DIR, ShmLedger
+from quad_launcher.domain import LOCK_DIR, DomainLease
+from quad_launcher.shm import PREFIX, SHM_DIR, ShmLedger
 from quad_faults.campaign import NODES, run_fault
 from quad_faults.run import Run, bag_differences, bag_messages, independent_read, wait_gone
 
@@ -154,7 +154,7 @@ def test_four_runs_at_once_each_give_the_result_of_the_run_alone(alone, tmp_path
         while not envs and runs[1].proc.poll() is None:
             for child in runs[1].note_children():
                 try:  # a child just forked still has the launcher's environment until its exec
-                    if "quad_run.launcher.composed" in child.cmdline():
+                    if "quad_launcher.composed" in child.cmdline():
                         envs.append(child.environ())
                 except psutil.Error:  # a child that is ending (a zombie until the launcher reaps it)
                     pass
@@ -171,7 +171,7 @@ def test_four_runs_at_once_each_give_the_result_of_the_run_alone(alone, tmp_path
 
 
 def test_discovery_stays_on_this_machine_unless_asked(monkeypatch, tmp_path):
-    from quad_run.launcher.graph import child_environment
+    from quad_launcher.graph import child_environment
     monkeypatch.setenv("ROS_STATIC_PEERS", "192.0.2.7")  # the user's own settings do not leak into a run
     monkeypatch.setenv("ROS_LOCALHOST_ONLY", "0")
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET")

@@ -17,10 +17,10 @@ from conftest import PYTHON, ROOT, in_namespace
 from quad_msgs_py import codecs
 from quad_msgs_py.topics import GRAPH_TOPICS, SIMULATOR
 from quad_bag.reader import BagReader
-from quad_run.launcher.supervisor import PROGRESS_LINE
-from quad_run.launcher.domain import DomainLease
-from quad_run.launcher.graph import child_environment, composed_command, prepare
-from quad_run.launcher.supervisor import Progress
+from quad_launcher.supervisor import PROGRESS_LINE
+from quad_launcher.domain import DomainLease
+from quad_launcher.graph import child_environment, composed_command, prepare
+from quad_launcher.supervisor import Progress
 from quad_run.paths import DEFAULT_CONFIG
 
 pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
@@ -415,7 +415,7 @@ def test_a_full_disk_under_the_bag_aborts_the_run_names_it_and_what_was_written_
 def test_a_run_whose_simulator_reported_nothing_counts_the_ticks_its_bag_holds(tmp_path):
     """A killed composed process writes no status.json (its simulator died with it): metrics.json
     then gives the ticks its bag holds, not 0, and the run is aborted naming the death."""
-    from quad_run.launcher.run_metrics import run_metrics_from_status
+    from quad_launcher.run_metrics import run_metrics_from_status
     from quad_run.run_config import load_run_config
     out = tmp_path / "run"
     r = launch("--composed", "--duration", "0.3", "--out", str(out))
@@ -436,8 +436,8 @@ def test_scheduled_parameter_changes_fly_the_same_retuned_run_as_the_offline_run
     from rosbags.highlevel import AnyReader
 
     from quad_msgs_py.parameters import parse_set_at
-    from quad_run.analysis.bag_series import series_from_bag
-    from quad_run.offline.closed_loop import ClosedLoop
+    from quad_offline.analysis.bag_series import series_from_bag
+    from quad_offline.closed_loop import ClosedLoop
     from quad_run.run_config import load_run_config
     out = tmp_path / layout
     changes = [("0.1505", "position_controller.nn.gamma_w=3"),
@@ -487,7 +487,7 @@ def test_a_live_change_from_a_client_is_recorded_at_its_tick_and_flies_again_off
     from rclpy.node import Node as RclpyNode
     from rclpy.parameter import Parameter as RclpyParameter
 
-    from quad_run.analysis.bag_series import changes_from_bag
+    from quad_offline.analysis.bag_series import changes_from_bag
     from quad_faults.run import Run
     from quad_faults.intruders import PROBE, Probe
     from quad_lockstep.run_token import RUN_TOKEN_ENV, new_token
@@ -528,7 +528,7 @@ def test_a_live_change_from_a_client_is_recorded_at_its_tick_and_flies_again_off
                           "--duration", str(duration), "--changes-from", str(out / "bag"), "--out", str(tmp_path / "again"),
                           "--quiet"], capture_output=True, text=True, timeout=900, cwd=ROOT)
     assert res.returncode == 0, res.stderr[-3000:]
-    from quad_run.analysis.bag_series import series_from_bag
+    from quad_offline.analysis.bag_series import series_from_bag
     from quad_run.run_config import load_run_config
     graph = series_from_bag(out / "bag", load_run_config(DEFAULT_CONFIG, duration=duration))
     again = np.load(tmp_path / "again" / "series.npz")

@@ -6,14 +6,18 @@ from pathlib import Path
 import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "ros2_ws" / "src"
-PRODUCT = ("quad_msgs_py", "quad_lockstep", "quad_sim", "quad_mrac", "quad_bag", "quad_run")
+PRODUCT = ("quad_msgs_py", "quad_lockstep", "quad_sim", "quad_mrac", "quad_bag", "quad_run", "quad_offline",
+           "quad_launcher", "quad_studies")
 MAY_IMPORT = {
     "quad_msgs_py": set(),
     "quad_lockstep": {"quad_msgs_py"},
     "quad_sim": {"quad_msgs_py", "quad_lockstep"},
     "quad_mrac": {"quad_msgs_py", "quad_lockstep"},  # controllers never see the plant: no quad_sim
     "quad_bag": {"quad_msgs_py", "quad_lockstep"},
-    "quad_run": {"quad_msgs_py", "quad_lockstep", "quad_sim", "quad_mrac", "quad_bag"},
+    "quad_run": {"quad_msgs_py", "quad_sim", "quad_mrac", "quad_bag"},  # a run's configuration
+    "quad_offline": {"quad_msgs_py", "quad_sim", "quad_mrac", "quad_bag", "quad_run"},  # no ROS: no quad_lockstep
+    "quad_launcher": {"quad_msgs_py", "quad_lockstep", "quad_sim", "quad_mrac", "quad_bag", "quad_run", "quad_offline"},
+    "quad_studies": {"quad_msgs_py", "quad_sim", "quad_mrac", "quad_bag", "quad_run", "quad_offline", "quad_launcher"},
     "quad_faults": set(PRODUCT),  # the reliability harness: the product never imports it
 }
 PACKAGES = tuple(MAY_IMPORT)
@@ -65,7 +69,7 @@ def test_every_contract_topic_is_published_by_a_node_of_the_graph():
     that compute from it; every input a node computes from is checked before it is decoded."""
     from quad_msgs_py.topics import EVERY_NODE, GRAPH_TOPICS, NODE_NAMES
     from quad_msgs_py.validation import CHECKS
-    from quad_run.launcher.graph import NODE_MODULES
+    from quad_launcher.graph import NODE_MODULES
     assert set(NODE_MODULES) == set(NODE_NAMES)
     for topic in GRAPH_TOPICS:
         assert topic.publisher in (*NODE_NAMES, EVERY_NODE) and set(topic.subscribers) <= set(NODE_NAMES), topic

@@ -13,8 +13,8 @@ from quad_mrac.attitude_controllers import ATTITUDE_CONTROLLERS
 from quad_mrac.controller_workspace import retune
 from quad_mrac.position_controller_template import PositionControllerParams
 from quad_mrac.position_controllers import POSITION_CONTROLLERS
-from quad_run.launcher.graph import ALL_NODES, parameter_classes
-from quad_run.offline.closed_loop import ClosedLoop
+from quad_launcher.graph import ALL_NODES, parameter_classes
+from quad_offline.closed_loop import ClosedLoop
 from quad_run.run_config import load_run_config
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py import state as S
@@ -108,7 +108,7 @@ def test_a_config_files_set_at_is_the_same_schedule_for_the_launcher_the_offline
     """A node's ``set_at`` in a params file (as a ROS user writes it for the node) is part of the run's
     schedule wherever the file is read, joined by --set-at, and survives the params file of a run."""
     import yaml
-    from quad_run.launcher.graph import prepare
+    from quad_launcher.graph import prepare
     from quad_run.run_config import params_tree
     config = tmp_path / "retune.yaml"
     config.write_text(yaml.safe_dump({"position_controller": {"ros__parameters": {"set_at": ["0.1 nn.gamma_w=2.0"]}}}))
@@ -126,7 +126,7 @@ def test_a_config_files_set_at_is_the_same_schedule_for_the_launcher_the_offline
 def test_set_at_for_an_external_node_goes_to_its_own_set_at_unchecked_by_the_launcher():
     """The launcher does not know an external node's parameters (the PD example's ``kp``): the change
     goes to that node's ``set_at``, which the node checks at start, and not into the offline schedule."""
-    from quad_run.launcher.graph import prepare
+    from quad_launcher.graph import prepare
     setup = prepare(CONFIG, [], {}, with_recorder=False, externals=["position_controller"],
                     schedule=[parse_set_at("1.0", "position_controller.kp=6")])
     assert setup.tree["position_controller"] == {"ros__parameters": {"set_at": ["1.0 kp=6"]}}
@@ -134,7 +134,7 @@ def test_set_at_for_an_external_node_goes_to_its_own_set_at_unchecked_by_the_lau
 
 
 def test_a_scheduled_change_is_part_of_a_sweep_flights_key():
-    from quad_run.sweep.key import run_key
+    from quad_studies.sweep.key import run_key
     cfg = load_run_config(CONFIG)
     retuned = cfg.with_schedule([parse_set_at("1.0", "position_controller.nn.gamma_w=2")])
     assert run_key(retuned, "offline") != run_key(cfg, "offline")

@@ -12,8 +12,8 @@ import yaml
 from quad_lockstep.local_bus import LocalBus
 from quad_msgs_py.topics import RECORDER, SIMULATOR
 from quad_faults.run import bag_differences, bag_messages, independent_read
-from quad_run.launcher.domain import DomainLease
-from quad_run.launcher.graph import child_environment, composed_command, node_command
+from quad_launcher.domain import DomainLease
+from quad_launcher.graph import child_environment, composed_command, node_command
 
 pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
 

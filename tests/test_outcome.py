@@ -1,9 +1,9 @@
-"""How a launcher run ends (quad_run.launcher.outcome): one table from each way to its status, exit
+"""How a launcher run ends (quad_launcher.outcome): one table from each way to its status, exit
 code and line, and the first finding in the table's order decides."""
 import pytest
 
 from quad_msgs_py.run_status import ABORTED, DIVERGED, DONE, EXIT_FAILED, EXIT_OK
-from quad_run.launcher.outcome import WAYS, Finding, final, forced_status, verdict
+from quad_launcher.outcome import WAYS, Finding, final, forced_status, verdict
 
 
 def test_a_done_run_with_nothing_found_exits_0_and_any_other_final_status_exits_1():

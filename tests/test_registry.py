@@ -173,7 +173,7 @@ def test_a_numpy_controller_flies_offline_as_python_and_through_the_graph_with_t
 def test_the_python_loop_of_the_offline_runner_gives_the_compiled_loops_bits():
     """The fallback is the same loop (its Python source): forced on a compiled controller, every
     signal of the run equals the compiled loop's."""
-    from quad_run.offline import closed_loop
+    from quad_offline import closed_loop
     from quad_run.run_config import load_run_config
     cfg = load_run_config(CONFIG, ["position_controller.mode=case1"], 0.3)
     compiled_run = closed_loop.ClosedLoop(cfg).run()

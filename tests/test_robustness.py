@@ -1,4 +1,4 @@
-"""scripts/robustness.py (quad_run.robustness): the presets it finds, the shares it reports, the
+"""scripts/robustness.py (quad_studies.robustness): the presets it finds, the shares it reports, the
 failure causes it measures, and the generated blocks of docs/robustness.md.
 
 The full study (every experiment on every preset, minutes) is not run here; --check runs it.
@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import yaml
 
-from quad_run.doc_blocks import fill, write_or_check
-from quad_run.robustness import causes, coverage
-from quad_run.robustness.flights import fly
-from quad_run.robustness.presets import BASE, CALM, SCENARIOS, Preset, description, discover
+from quad_studies.doc_blocks import fill, write_or_check
+from quad_studies.robustness import causes, coverage
+from quad_studies.robustness.flights import fly
+from quad_studies.robustness.presets import BASE, CALM, SCENARIOS, Preset, description, discover
 from quad_run.run_config import load_run_config
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -14,7 +14,7 @@ import pytest
 import yaml
 from quad_msgs_py.jit import cache_dir
 from quad_msgs_py.topics import GRAPH_STATUS, GRAPH_TOPICS
-from quad_run.launcher.graph import NODE_MODULES, RECORDER_MODULE
+from quad_launcher.graph import NODE_MODULES, RECORDER_MODULE
 from quad_run.paths import find_root
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -171,7 +171,7 @@ def test_a_colcon_install_ships_configs_and_docs_and_refuses_a_bad_value_before_
     assert {p.name for p in (share / "config").iterdir()} >= {"paper.yaml", "paper_T10.yaml"}
     assert (share / "docs" / "architecture.md").is_file()
     for package, command in [("quad_sim", "simulator"), ("quad_mrac", "position_controller"), ("quad_bag", "recorder"),
-                             ("pd_position_controller", "pd_position_controller"), ("quad_run", "quad-launch")]:
+                             ("pd_position_controller", "pd_position_controller"), ("quad_launcher", "quad-launch")]:
         assert (install / package / "lib" / package / command).is_file(), command
     root = subprocess.run([PYTHON, "-c", "from quad_run.paths import ROOT; print(ROOT)"], capture_output=True,
                           text=True, cwd=tmp_path, env=install_env(install, tmp_path / "numba"))
@@ -180,7 +180,7 @@ def test_a_colcon_install_ships_configs_and_docs_and_refuses_a_bad_value_before_
     docs = from_install(install, "quad_run", "quad-param-docs", "--check", cwd=tmp_path, numba=tmp_path / "numba")
     assert docs.returncode == 0, docs.stderr[-2000:]
     # the default config comes from share/quad_run/config; the bad value is refused before any kernel compiles
-    bad = from_install(install, "quad_run", "quad-launch", "--set", "position_controller.mode=fuzzy", "--no-bag",
+    bad = from_install(install, "quad_launcher", "quad-launch", "--set", "position_controller.mode=fuzzy", "--no-bag",
                        cwd=tmp_path, numba=tmp_path / "numba")
     assert bad.returncode == 2 and bad.stderr.strip().splitlines()[-1] == (
         "launch.py: position_controller: parameter 'mode' = 'fuzzy' is invalid; allowed: baseline | case1 | case2 | pid | pid_nn")

@@ -18,9 +18,9 @@ from quad_msgs_py import state as S
 from quad_msgs_py.frames import through_quaternion
 from quad_msgs_py.parameters import ParameterError
 from quad_msgs_py.rates import LockstepRates
-from quad_run.analysis.metrics import SCENARIO_FIELDS, TimeSeries
-from quad_run.offline.closed_loop import ClosedLoop
-from quad_run.robustness.presets import CALM, discover
+from quad_offline.analysis.metrics import SCENARIO_FIELDS, TimeSeries
+from quad_offline.closed_loop import ClosedLoop
+from quad_studies.robustness.presets import CALM, discover
 from quad_run.run_config import load_run_config
 from quad_sim.dynamics import derivative, plant_constants
 from quad_sim.effects import GroundParams, RotorEffectsParams, SensorParams
@@ -346,10 +346,10 @@ def test_analysis_of_a_disturbed_bag_names_the_scenario_and_plots_wind_and_distu
 
 
 def test_a_sweep_takes_scenario_parameters_as_axes_and_tables_their_flights(tmp_path):
-    from quad_run.sweep.flight import OFFLINE, run_flight
-    from quad_run.sweep.plan import plan
-    from quad_run.sweep.spec import SpecError, load_spec
-    from quad_run.sweep.store import ResultStore, read_rows
+    from quad_studies.sweep.flight import OFFLINE, run_flight
+    from quad_studies.sweep.plan import plan
+    from quad_studies.sweep.spec import SpecError, load_spec
+    from quad_offline.analysis.sweep_store import ResultStore, read_rows
     spec_file = tmp_path / "spec.yaml"
     spec_file.write_text(f"""configs: [{BASE}]
 duration: 0.5

@@ -1,4 +1,4 @@
-"""Sweeps on Ray (quad_run.sweep): one results table whatever runs it, resume, refusals.
+"""Sweeps on Ray (quad_studies.sweep): one results table whatever runs it, resume, refusals.
 
 Each sweep is tiny (a few flights of 1-2 s of simulated time). Every Ray instance a test starts has a
 temporary directory of its own, and the test checks that no process naming it outlives the test
@@ -22,10 +22,10 @@ import pytest
 
 from conftest import in_namespace
 from quad_run.paths import CONFIG_DIR
-from quad_run.sweep.engine import PACKAGES
-from quad_run.sweep.sampling import run_table, unit_points
-from quad_run.sweep.spec import Sampling, load_spec
-from quad_run.sweep.store import RUN_COLUMNS, read_rows
+from quad_studies.sweep.engine import PACKAGES
+from quad_studies.sweep.sampling import run_table, unit_points
+from quad_studies.sweep.spec import Sampling, load_spec
+from quad_offline.analysis.sweep_store import RUN_COLUMNS, read_rows
 
 pytestmark = pytest.mark.slow  # starts Ray clusters and launcher runs: not in the quick tier
 
@@ -101,7 +101,7 @@ def ray_temp_dir():
 
 
 def sweep(spec: Path, out: Path, *args: str, ray_dir: str | None = None) -> subprocess.CompletedProcess:
-    cmd = [sys.executable, "-m", "quad_run.cli.sweep", str(spec), "--out", str(out), *args]
+    cmd = [sys.executable, "-m", "quad_studies.cli.sweep", str(spec), "--out", str(out), *args]
     cmd += ["--ray-temp-dir", ray_dir] if ray_dir else []
     return subprocess.run(cmd, capture_output=True, text=True, env=ENV, timeout=900)
 
@@ -120,7 +120,7 @@ def test_latin_hypercube_puts_one_point_in_every_stratum_of_every_axis():
 def test_the_progress_line_counts_done_of_total_and_flights_not_done_and_a_note_gets_a_line_of_its_own():
     import io
 
-    from quad_run.sweep.progress import SweepProgress
+    from quad_studies.sweep.progress import SweepProgress
     stream = io.StringIO()
     progress = SweepProgress(5, 1, stream)  # one flight kept from an earlier run
     progress.update("done")
@@ -201,7 +201,7 @@ def one_worker(one_worker_dir):
 
 
 def test_analyze_reads_a_sweep_directory_into_its_report(one_worker_dir, tmp_path):
-    result = subprocess.run([sys.executable, "-m", "quad_run.cli.analyze", str(one_worker_dir), "--out",
+    result = subprocess.run([sys.executable, "-m", "quad_offline.cli.analyze", str(one_worker_dir), "--out",
                              str(tmp_path)], capture_output=True, text=True, env=ENV)
     assert result.returncode == 0, result.stderr
     report = (tmp_path / "report.md").read_text()
@@ -246,7 +246,7 @@ def test_a_started_local_cluster_gives_the_same_table_bit_for_bit_by_address_by_
         assert set(PACKAGES) <= unpacked, unpacked
         # auto: the cluster `ray start` recorded in its temporary directory (not any Ray process found)
         env = {k: v for k, v in ENV.items() if k != "RAY_ADDRESS"}
-        auto = subprocess.run([sys.executable, "-m", "quad_run.cli.sweep", str(tmp_path / "spec.yaml"), "--out",
+        auto = subprocess.run([sys.executable, "-m", "quad_studies.cli.sweep", str(tmp_path / "spec.yaml"), "--out",
                                str(tmp_path / "auto"), "--address", "auto", "--ray-temp-dir", ray_dir],
                               capture_output=True, text=True, env=env, timeout=900)
         assert auto.returncode == 0, auto.stderr
@@ -266,7 +266,7 @@ def test_a_ray_client_connection_the_head_refused_is_tried_again_and_at_last_is_
     and any failure of a GCS address, is one line at once."""
     import ray
 
-    from quad_run.sweep import engine
+    from quad_studies.sweep import engine
     calls = []
 
     def refusing(times):
@@ -293,7 +293,7 @@ def test_a_ray_client_connection_the_head_refused_is_tried_again_and_at_last_is_
 
 def test_address_auto_without_a_recorded_cluster_is_one_line(tmp_path, ray_dir):
     env = {k: v for k, v in ENV.items() if k != "RAY_ADDRESS"}
-    result = subprocess.run([sys.executable, "-m", "quad_run.cli.sweep", str(write(tmp_path, TINY)), "--out",
+    result = subprocess.run([sys.executable, "-m", "quad_studies.cli.sweep", str(write(tmp_path, TINY)), "--out",
                              str(tmp_path / "out"), "--address", "auto", "--ray-temp-dir", ray_dir],
                             capture_output=True, text=True, env=env, timeout=120)
     assert result.returncode == 2
@@ -308,7 +308,7 @@ def test_a_sweep_on_a_full_disk_is_one_line_keeps_its_last_complete_table_and_re
     with room (the tmpfs remounted larger) the same command resumes to the one-worker table."""
     disk = tmp_path / "disk"
     disk.mkdir()
-    cmd = (f"{sys.executable} -m quad_run.cli.sweep {write(tmp_path, TINY)} --out {disk / 'out'} --workers 1 "
+    cmd = (f"{sys.executable} -m quad_studies.cli.sweep {write(tmp_path, TINY)} --out {disk / 'out'} --workers 1 "
            f"--ray-temp-dir {ray_dir}")
     r = in_namespace(f"mount -t tmpfs -o size=24k tmpfs {disk} && {cmd} 2> {tmp_path / 'full.err'}; echo full=$?; "
                      f"cp -r {disk / 'out'} {tmp_path / 'full'}; mount -o remount,size=4m {disk} && "
@@ -330,7 +330,7 @@ def test_a_flight_whose_worker_is_killed_is_run_again_by_ray_and_the_sweep_gets_
     """SIGKILL the worker process of the first flight while it runs (its first task imports the
     packages and loads the kernels, long enough to be caught): Ray runs the flight again on a new
     worker, the row says attempt 1, the log says so, and the table is the one-worker table."""
-    cmd = [sys.executable, "-m", "quad_run.cli.sweep", str(write(tmp_path, TINY)), "--out", str(tmp_path / "out"),
+    cmd = [sys.executable, "-m", "quad_studies.cli.sweep", str(write(tmp_path, TINY)), "--out", str(tmp_path / "out"),
            "--workers", "1", "--ray-temp-dir", ray_dir]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=ENV)
     raylet = None
@@ -366,7 +366,7 @@ def test_an_interrupted_sweep_keeps_its_rows_and_resumes_to_the_same_table(tmp_p
     # flights long enough (10 s simulated each) that the sweep is still running when SIGINT lands
     spec = write(tmp_path, TINY.replace("duration: 1.5", "duration: 10.0"))
     out = tmp_path / "out"
-    cmd = [sys.executable, "-m", "quad_run.cli.sweep", str(spec), "--out", str(out), "--workers", "1",
+    cmd = [sys.executable, "-m", "quad_studies.cli.sweep", str(spec), "--out", str(out), "--workers", "1",
            "--ray-temp-dir", ray_dir]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=ENV)
     while not (out / "results.parquet").exists():  # the first row is on disk
@@ -405,12 +405,12 @@ tune:
 def test_tuning_writes_the_best_gains_as_a_parameter_file_that_reproduces_the_best_objective(tmp_path, ray_dir):
     import csv
 
-    from quad_run.launcher.graph import prepare
-    from quad_run.offline.experiments import run_offline
+    from quad_launcher.graph import prepare
+    from quad_offline.experiments import run_offline
     from quad_run.run_config import load_run_config
     spec = write(tmp_path, TUNE.replace("MASS", "1.0"))
     out = tmp_path / "tune"
-    result = subprocess.run([sys.executable, "-m", "quad_run.cli.tune", str(spec), "--trials", "4", "--out", str(out),
+    result = subprocess.run([sys.executable, "-m", "quad_studies.cli.tune", str(spec), "--trials", "4", "--out", str(out),
                              "--workers", "2", "--ray-temp-dir", ray_dir], capture_output=True, text=True, env=ENV)
     assert result.returncode == 0, result.stderr
     trials = list(csv.DictReader((out / "trials.csv").open()))
@@ -426,7 +426,7 @@ def test_tuning_writes_the_best_gains_as_a_parameter_file_that_reproduces_the_be
 
 
 def tune(spec: Path, out: Path, trials: int, ray_dir: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "quad_run.cli.tune", str(spec), "--trials", str(trials), "--out",
+    return subprocess.run([sys.executable, "-m", "quad_studies.cli.tune", str(spec), "--trials", str(trials), "--out",
                            str(out), "--workers", "2", "--ray-temp-dir", ray_dir], capture_output=True, text=True,
                           env=ENV, timeout=900)
 
@@ -461,9 +461,9 @@ def test_running_the_same_tune_command_again_continues_the_study_keeping_its_fin
 def test_a_trial_an_interrupted_tune_left_running_flies_again_with_the_gains_it_had_drawn(tmp_path, ray_dir):
     """An interrupted run leaves its batch RUNNING in OUT/study.journal with the gains drawn; the next
     run flies those trials (same numbers, same gains) before asking new ones."""
-    from quad_run.offline.experiments import run_offline
+    from quad_offline.experiments import run_offline
     from quad_run.run_config import load_run_config
-    from quad_run.sweep.tune import fingerprint, load_tune, open_study, scenario_keys, scenario_spec
+    from quad_studies.sweep.tune import fingerprint, load_tune, open_study, scenario_keys, scenario_spec
     spec_file = write(tmp_path, TUNE.replace("MASS", "1.0"))
     out = tmp_path / "tune"
     spec = load_spec(spec_file)
@@ -485,7 +485,7 @@ def test_a_trial_an_interrupted_tune_left_running_flies_again_with_the_gains_it_
 def test_a_study_journal_cut_short_by_a_full_disk_opens_again_with_every_trial_told_before(tmp_path):
     """A write cut short leaves the journal inside a line; opening the study drops that part (the
     next write would join it into a line Optuna cannot read: JSONDecodeError before the fix)."""
-    from quad_run.sweep.tune import JOURNAL, load_tune, open_study
+    from quad_studies.sweep.tune import JOURNAL, load_tune, open_study
     plan = load_tune(load_spec(write(tmp_path, TUNE.replace("MASS", "1.0"))))
     out = tmp_path / "tune"
     study = open_study(out, plan, "fingerprint")
@@ -510,11 +510,11 @@ def test_a_trial_whose_scenario_diverges_is_a_failed_trial_not_a_value(tmp_path,
     climbs: each trial's state is what its flight, run here again, did."""
     import csv
 
-    from quad_run.offline.experiments import run_offline
+    from quad_offline.experiments import run_offline
     from quad_run.run_config import load_run_config
     spec = write(tmp_path, TUNE.replace("MASS", "1.4").replace("low: 3.0, high: 8.0", "low: 5.0, high: 9.0"))
     out = tmp_path / "tune"
-    result = subprocess.run([sys.executable, "-m", "quad_run.cli.tune", str(spec), "--trials", "6", "--out", str(out),
+    result = subprocess.run([sys.executable, "-m", "quad_studies.cli.tune", str(spec), "--trials", "6", "--out", str(out),
                              "--workers", "2", "--ray-temp-dir", ray_dir], capture_output=True, text=True, env=ENV)
     assert result.returncode == 0, result.stderr
     states = []

@@ -28,8 +28,8 @@ WALL_CLOCK_TOPICS = ("/diagnostics",)
 
 def runs(root: Path) -> dict[str, tuple[list[Path], list[str]]]:
     """name -> (config files, --set overrides) of every run the fingerprints cover."""
-    from quad_run.offline.experiments import EXPERIMENTS
-    from quad_run.robustness.presets import discover
+    from quad_offline.experiments import EXPERIMENTS
+    from quad_studies.robustness.presets import discover
     flights = {f"paper/{name}": ([root / "config" / "paper.yaml"], sets) for name, sets in EXPERIMENTS.items()}
     flights.update({f"preset/{p.name}": (list(p.files), []) for p in discover()})
     return flights
@@ -43,7 +43,7 @@ def digest(*parts: bytes) -> str:
 
 
 def offline(files: list[Path], sets: list[str]) -> dict[str, str]:
-    from quad_run.offline.closed_loop import ClosedLoop
+    from quad_offline.closed_loop import ClosedLoop
     from quad_run.run_config import load_run_config
     result = ClosedLoop(load_run_config(files, sets)).run()
     series = result.series

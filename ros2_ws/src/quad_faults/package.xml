@@ -11,6 +11,7 @@
   <exec_depend>quad_lockstep</exec_depend>
   <exec_depend>quad_bag</exec_depend>
   <exec_depend>quad_run</exec_depend>
+  <exec_depend>quad_launcher</exec_depend>
   <!-- rosdep keys ending in -pip: ros2_ws/rosdep.yaml (rosdistro has none for Ubuntu 24.04) -->
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-psutil</exec_depend>

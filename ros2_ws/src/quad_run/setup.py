@@ -37,15 +37,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'quad-launch = quad_run.cli:launch',
-            'quad-simulate = quad_run.cli.simulate:main',
-            'quad-analyze = quad_run.cli.analyze:main',
-            'quad-compare = quad_run.cli.compare:main',
             'quad-param-docs = quad_run.cli.param_docs:main',
-            'quad-reproduce = quad_run.reproduction.__main__:main',
-            'quad-robustness = quad_run.robustness.__main__:main',
-            'quad-sweep = quad_run.cli.sweep:main',
-            'quad-tune = quad_run.cli.tune:main',
         ],
     },
 )

@@ -40,7 +40,7 @@ import psutil
 
 from quad_msgs_py.run_status import DONE, EXIT_FAILED, EXIT_OK
 from quad_msgs_py.topics import NODE_NAMES, RECORDER
-from quad_run.launcher.supervisor import ESCALATED
+from quad_launcher.supervisor import ESCALATED
 from quad_faults.run import Run, contiguous_ticks, independent_read, wait_gone
 from quad_run.paths import RUNS_DIR
 
@@ -161,7 +161,7 @@ def soak(out: Path, duration: float, layout: str, sample_period: float = 10.0) -
         for p in run.note_children():
             try:
                 cmd = " ".join(p.cmdline())
-                name = "graph" if "quad_run.launcher.composed" in cmd else (re.search(r"__node:=(\w+)", cmd) or [None, None])[1]
+                name = "graph" if "quad_launcher.composed" in cmd else (re.search(r"__node:=(\w+)", cmd) or [None, None])[1]
                 if name:
                     row[name] = p.memory_info().rss
             except psutil.Error:

@@ -252,7 +252,7 @@ def intruder_case(case: str, out: Path, duration: float = 0.5) -> dict[str, Any]
     recorded /quad/odom counts, whether a foreign topic reached the bag, and the messages the
     recorder kept apart as foreign, per graph topic."""
     from quad_bag.reader import BagReader
-    from quad_run.launcher.domain import DomainLease
+    from quad_launcher.domain import DomainLease
     lease = DomainLease()
     try:
         stranger = Stranger(lease.id, case)

@@ -20,9 +20,9 @@ from typing import Any
 
 import psutil
 
-from quad_run.launcher.graph import LAUNCH_COMMAND
-from quad_run.launcher.shm import ShmLedger, is_port
-from quad_run.launcher.supervisor import PROGRESS_LINE
+from quad_launcher.graph import LAUNCH_COMMAND
+from quad_launcher.shm import ShmLedger, is_port
+from quad_launcher.supervisor import PROGRESS_LINE
 from quad_run.paths import ROOT
 
 _DOMAIN = re.compile(r"ROS_DOMAIN_ID=(\d+)")
@@ -86,12 +86,12 @@ class Run:
 
     def shm_left(self) -> list[str]:
         """FastDDS segments seen in this run's processes that no live process uses once they are gone
-        (ports are shared with the other runs on the machine: quad_run.launcher.shm)."""
+        (ports are shared with the other runs on the machine: quad_launcher.shm)."""
         return [p for p in self.shm.left() if not is_port(p)]
 
     def child(self, node: str) -> psutil.Process:
         """The process of ``node`` (process layout; the composed graph for ``graph``)."""
-        needle = "quad_run.launcher.composed" if node == "graph" else f"__node:={node}"
+        needle = "quad_launcher.composed" if node == "graph" else f"__node:={node}"
         for p in self.note_children():
             try:
                 if needle in " ".join(p.cmdline()):

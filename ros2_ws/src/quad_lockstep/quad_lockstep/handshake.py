@@ -44,7 +44,7 @@ from quad_msgs_py.topics import EVERY_NODE, GRAPH_TOPICS, RECORDER
 READY, RUNNING, END, FINAL, ABORT, CLOSED = "ready", "running", "end", "final", "abort", "closed"
 JOINED = "lockstep running"
 """What a node prints on stdout (``[<node>] lockstep running``) when it sees the simulator's
-``running``: the launcher's sign that an external simulator joined (quad_run.launcher.supervisor)."""
+``running``: the launcher's sign that an external simulator joined (quad_launcher.supervisor)."""
 PUB, MATCHED = "pub.", "matched."
 RECORDS = "records"  # the recorder's ``ready`` key: the graph topics it records, comma-separated
 

@@ -2,7 +2,7 @@
 controller nodes (ours): each node's decode of its input CDR bytes, its kernels and its encode into
 one quad_msgs_py.codecs.Outbox, in as few numba calls as numba allows.
 
-The steps call the very kernels the offline runner (quad_run.offline.closed_loop) and the separate
+The steps call the very kernels the offline runner (quad_offline.closed_loop) and the separate
 decode / update / encode calls use, in the same order, so their outputs are the same bits; they save
 the Python between those calls (about a microsecond per numpy or numba call). The flatness
 converter is one call. A controller's step kernel cannot be inside a cached call (it would have to

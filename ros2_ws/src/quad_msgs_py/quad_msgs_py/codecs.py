@@ -40,7 +40,7 @@ _U32 = struct.Struct("<I")
 # ---------------------------------------------------------------- JointState joints
 def _joints(*segments: tuple[str, Sequence[str]]) -> tuple[tuple[str, ...], dict[str, slice]]:
     """A JointState's joint names from consecutive named segments of them, and each segment's slice
-    of the values: encoders write and readers (quad_run.analysis) read a field by these slices."""
+    of the values: encoders write and readers (quad_offline.analysis) read a field by these slices."""
     names: list[str] = []
     fields: dict[str, slice] = {}
     for field, joints in segments:

@@ -1,1 +1,3 @@
-"""The run system: configuration, offline closed loop, analysis, launcher and commands."""
+"""One run's configuration, shared by the launcher, the offline runner and the studies: every node's
+parameters from one ROS 2 parameter file (run_config), where the shipped config/ and docs/ are
+(paths), and the generated parameter reference (cli.param_docs)."""

@@ -1,7 +1,1 @@
-"""The commands (console scripts quad-launch, quad-simulate, ...; scripts/*.py call them)."""
-
-
-def launch() -> None:
-    """The console script quad-launch: signal handlers in place before the launcher's imports load."""
-    from quad_lockstep.early_signals import run
-    run("quad_run.cli.launch", "launch.py")
+"""The command of quad_run: quad-param-docs (scripts/param_docs.py)."""

@@ -1,0 +1,410 @@
+#!/usr/bin/env python3
+"""Start the node graph for one run and report it.
+
+    .venv/bin/python scripts/launch.py [--config FILE ...] [--set NODE.PARAM=VALUE ...]
+                                       [--set-at TIME NODE.PARAM=VALUE ...] [--duration S]
+                                       [--out DIR] [--bag DIR | --no-bag] [--receive-time] [--composed] [--check-offline]
+                                       [--discovery localhost|subnet] [--static-peers HOSTS] [--domain-id N]
+                                       [--external NODE ...] [--namespace /NS]
+
+One process per node (default: ``python -m <pkg>.nodes.<name>_node --ros-args ...``), or all
+nodes in one process on one executor (``--composed``). Every parameter is validated before
+anything starts. ``--set-at`` schedules a change of a live parameter at a simulated time: the node
+applies it at that tick (its ``set_at`` parameter), as the offline runner does (--check-offline
+compares them). The run gets its own ROS_DOMAIN_ID and localhost-only discovery (--domain-id,
+--discovery subnet and --static-peers open it to other machines: docs/reliability.md). A progress line
+(sim time, ticks, real-time factor) goes to stderr; Ctrl-C / SIGTERM stop everything cleanly (the
+recorder closes its bag). If a node dies the others are stopped and the launcher names it; a bag
+the recorder could not close (it was killed) is recovered from its complete chunks.
+
+``--external NODE`` starts every node but NODE and waits (the simulator's discovery_timeout) for a
+node of that name to join, e.g. a team's own controller written with quad_lockstep.api
+(examples/pd_position_controller); the launcher prints the domain, namespace and params file it
+needs; it must run with the launcher's QUAD_MRAC_RUN_TOKEN (the run's secret: its handshake is
+signed with it), which --external requires in the launcher's environment. ``--namespace /uav1`` puts every node and graph topic under /uav1, so runs in different
+namespaces share a domain (--domain-id).
+
+Writes to DIR (--out; default: next to the bag, or runs/launch-<time>): params.yaml (what ran),
+status.json (the simulator's final status and every node's counts), metrics.json, logs/.
+With --check-offline the bag's signals are compared with the offline runner's on the same config
+(they must be identical: float64 survives CDR). Exit status: 0 when the run reached `done` with
+every published message in the bag, no input rejected and no intrusion (unless
+--tolerate-rejected) and, with --check-offline, matched; 1 when it diverged, aborted, a node died,
+the bag lacks messages, an input was rejected, a stranger sent handshake or status messages, or it
+differed; 2 for an invalid configuration (an --out or --bag that cannot be written included, found
+before any node starts); 128 + N after signal N. Every end writes status.json and metrics.json
+with the reason (the launcher writes status.json itself if the simulator could not).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from quad_run.paths import DEFAULT_CONFIG, RUNS_DIR
+from quad_launcher.domain import DOMAIN_RANGE, DomainBusy, DomainLease
+from quad_launcher.graph import (DISCOVERY_RANGES, NODE_MODULES, check_namespace, child_environment,
+                                     composed_command, node_class, node_command, prepare, ros_args)
+from quad_launcher.outcome import CHECKED, Finding, final, forced_status, verdict
+from quad_launcher.run_metrics import run_metrics_from_status
+from quad_launcher.shm import ShmLedger
+from quad_launcher.supervisor import Child, Progress, stop_all
+from quad_msgs_py.parameters import ConfigError, ParameterError, parse_set_at
+from quad_lockstep.run_token import RUN_NONCE_ENV, RUN_NONCE_FILE, RUN_TOKEN_ENV
+from quad_msgs_py.run_status import (EXIT_CONFIG, EXIT_DISK_FULL, EXIT_STATUSES, disk_full)
+from quad_msgs_py.topics import RECORDER, SIMULATOR
+
+STOP_GRACE = 10.0  # s: after the simulator ends (or a stop), how long the others may take to finish
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--config", action="append", metavar="FILE",
+                    help=f"ROS 2 parameter YAML (default: {DEFAULT_CONFIG.name}, the article's T = 10 s figure "
+                         "eight); repeat it to layer files, later wins, as ROS 2's repeated --params-file "
+                         "(e.g. --config config/paper_T10.yaml --config config/scenarios/gust.yaml)")
+    ap.add_argument("--set", action="append", default=[], metavar="NODE.PARAM=VALUE",
+                    help="override one parameter (repeatable), e.g. position_controller.mode=pid; "
+                         "'/**.PARAM=VALUE' for a value all nodes share, e.g. '/**.position_rate=200'")
+    ap.add_argument("--set-at", action="append", nargs=2, default=[], metavar=("TIME", "NODE.PARAM=VALUE"),
+                    help="change a live parameter at simulated time TIME [s] (repeatable; docs/parameters.md lists "
+                         "the live ones), e.g. --set-at 20 position_controller.nn.gamma_w=5")
+    ap.add_argument("--duration", type=float, help="simulated time [s] (default: the config's)")
+    ap.add_argument("--out", help="output directory (default: next to the bag, or runs/launch-<time>)")
+    bag = ap.add_mutually_exclusive_group()
+    bag.add_argument("--bag", help="record an MCAP bag into this directory (default: OUT/bag)")
+    bag.add_argument("--no-bag", action="store_true", help="no recorder")
+    ap.add_argument("--receive-time", action="store_true",
+                    help="bag log times = the recorder's wall receive times (default: each message's sim time, "
+                         "as ros2 bag record --use-sim-time; recorder.log_time)")
+    ap.add_argument("--composed", action="store_true", help="all nodes in one process on one executor")
+    ap.add_argument("--progress-step", type=float, default=0.1, metavar="FRACTION",
+                    help="when stderr is not a terminal, one progress line each time the run passes this fraction "
+                         "of its ticks (default 0.1; 0: every progress message of the simulator)")
+    ap.add_argument("--discovery", choices=DISCOVERY_RANGES, default="localhost",
+                    help="ROS discovery range of the run's nodes: localhost (default: nothing leaves this "
+                         "machine) or subnet (other machines may join; see docs/reliability.md)")
+    ap.add_argument("--static-peers", default="", metavar="HOST[;HOST...]",
+                    help="ROS_STATIC_PEERS of the run's nodes: hosts discovered even with --discovery localhost")
+    ap.add_argument("--domain-id", type=int, metavar="N",
+                    help=f"ROS_DOMAIN_ID of the run (0-232; another machine joins with the same id); "
+                         f"default: a free one of {DOMAIN_RANGE.start}-{DOMAIN_RANGE.stop - 1}, its own for every run")
+    ap.add_argument("--tolerate-rejected", action="store_true",
+                    help="exit 0 even if inputs were rejected or strangers sent handshake/status messages "
+                         "(they are still counted in metrics.json)")
+    ap.add_argument("--check-offline", action="store_true",
+                    help="also run the offline runner (scripts/simulate.py's lockstep) on the same config and "
+                         "compare every recorded signal; a difference fails the run (needs the bag)")
+    ap.add_argument("--external", action="append", default=[], choices=list(NODE_MODULES), metavar="NODE",
+                    help="do not start NODE: wait for a node of that name to join (your own; repeatable; "
+                         f"one of {', '.join(NODE_MODULES)})")
+    ap.add_argument("--namespace", default="", metavar="/NS",
+                    help="ROS namespace of every node and graph topic (e.g. /uav1): graphs in different "
+                         "namespaces can share one ROS_DOMAIN_ID")
+    args = ap.parse_args(argv)
+    args.config = args.config or [str(DEFAULT_CONFIG)]
+    if args.domain_id is not None and not 0 <= args.domain_id <= 232:
+        ap.error(f"--domain-id {args.domain_id}: allowed 0-232 (FastDDS ports overflow above)")
+    if not 0.0 <= args.progress_step <= 1.0:
+        ap.error(f"--progress-step {args.progress_step}: allowed 0-1")
+    if args.check_offline and args.no_bag:
+        ap.error("--check-offline compares the bag: it cannot go with --no-bag")
+    return args
+
+
+def output_dirs(args: argparse.Namespace) -> tuple[Path, Path | None]:
+    if args.out:
+        out = Path(args.out)
+    elif args.bag:
+        out = Path(args.bag).resolve().parent
+    else:
+        out = RUNS_DIR / time.strftime("launch-%Y%m%d-%H%M%S")
+    bag = None if args.no_bag else Path(args.bag) if args.bag else out / "bag"
+    return out, bag
+
+
+def check_writable(option: str, path: Path, must_not_exist: bool = False) -> None:
+    """ConfigError (one line) unless directory ``path`` can be created (or exists) and written,
+    creating nothing: found before any node starts, not after (a path inside a file, a read-only
+    mount, no right)."""
+    if must_not_exist and path.exists():
+        raise ConfigError(f"{option} {path}: exists already (choose a new directory)")
+    above = next(p for p in (path.absolute(), *path.absolute().parents) if p.exists())
+    if not above.is_dir():
+        where = "" if above == path.absolute() else f"{above} "
+        raise ConfigError(f"{option} {path}: {where}is a file, not a directory")
+    try:
+        tempfile.TemporaryDirectory(dir=above).cleanup()
+    except OSError as exc:
+        raise ConfigError(f"{option} {path}: cannot write there ({exc.strerror or exc})") from None
+
+
+class Launch:
+    """One run: children, their supervision, the result."""
+
+    def __init__(self, args: argparse.Namespace) -> None:
+        self.args = args
+        self.out, self.bag = output_dirs(args)
+        self.progress = Progress(step=args.progress_step)
+        self.stop_signal = 0
+        self.children: list[Child] = []
+        self.externals = tuple(dict.fromkeys(args.external))  # nodes someone else starts
+        self.shm = ShmLedger()  # FastDDS /dev/shm files of the run's processes, removed at the end
+
+    def _on_signal(self, number: int, frame: object) -> None:
+        self.stop_signal = self.stop_signal or number
+
+    def run(self) -> int:
+        args, out = self.args, self.out
+        check_namespace(args.namespace)
+        status_file = out / "status.json"
+        launcher_values = {SIMULATOR: {"status_file": str(status_file.resolve()),
+                                       "expect_recorder": self.bag is not None}}
+        if args.duration is not None:
+            if not args.duration > 0:
+                raise ConfigError(f"--duration must be > 0, got {args.duration}")
+            launcher_values[SIMULATOR]["duration"] = float(args.duration)
+        check_writable("--out", out)
+        if self.bag is not None:
+            check_writable("--bag", self.bag, must_not_exist=True)
+            launcher_values[RECORDER] = {"bag": str(self.bag.resolve())}
+            if args.receive_time:
+                launcher_values[RECORDER]["log_time"] = "receive"
+        setup = prepare(args.config, args.set, launcher_values, with_recorder=self.bag is not None,
+                        externals=self.externals, schedule=[parse_set_at(*pair) for pair in args.set_at])
+        print(f"[launch] config {setup.config}" + (f" with {' '.join(args.set)}" if args.set else ""), file=sys.stderr)
+        self.discovery_timeout = setup.run.simulator.discovery_timeout
+        for name in NODE_MODULES:  # compile (or load) the run's kernels once, before the discovery clock runs
+            if name not in self.externals:
+                node_class(name).warm_up(setup.nodes[name])
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "logs").mkdir(exist_ok=True)
+        status_file.unlink(missing_ok=True)
+        params_file = setup.write(out / "params.yaml", args.namespace).resolve()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, self._on_signal)
+        ids = DOMAIN_RANGE if args.domain_id is None else range(args.domain_id, args.domain_id + 1)
+        with DomainLease(ids=ids, namespace=args.namespace) as lease:
+            env = child_environment(lease.id, (out / "logs" / "ros").resolve(), discovery=args.discovery,
+                                    static_peers=args.static_peers)
+            print(f"[launch] {'composed' if args.composed else 'one process per node'}, ROS_DOMAIN_ID={lease.id}, "
+                  + (f"namespace {args.namespace}, " if args.namespace else "")
+                  + f"output {out}" + (f", bag {self.bag}" if self.bag else ", no bag"), file=sys.stderr)
+            token_file = self._write_token(env[RUN_TOKEN_ENV]) if self.externals else None
+            (out / RUN_NONCE_FILE).write_text(env[RUN_NONCE_ENV] + "\n")  # not secret: every signed message carries it
+            for name in self.externals:
+                print(f"[launch] waiting up to {self.discovery_timeout:g} s for external node '{name}': "
+                      f"start it with ROS_DOMAIN_ID={lease.id} ROS_AUTOMATIC_DISCOVERY_RANGE={args.discovery.upper()} "
+                      f"{RUN_TOKEN_ENV}=$(cat {token_file}) {RUN_NONCE_ENV}={env[RUN_NONCE_ENV]} and "
+                      f"{' '.join(ros_args(params_file, name, namespace=args.namespace))}", file=sys.stderr)
+            if args.composed:
+                self._start("graph", composed_command(params_file, self.bag is not None, args.namespace,
+                                                      self.externals), env)
+            else:
+                names = ([RECORDER] if self.bag else []) + [n for n in NODE_MODULES if n != SIMULATOR] + [SIMULATOR]
+                for name in names:
+                    if name not in self.externals:
+                        self._start(name, node_command(name, params_file, args.namespace), env)
+            died = self._supervise()
+        self.progress.done()
+        self.shm_removed = self.shm.remove_dead()
+        return self._report(setup, status_file, died)
+
+    def _write_token(self, token: str) -> Path:
+        """The run token in ``OUT/run_token`` (readable by its owner only), for the external nodes:
+        they sign their handshake and status messages with it as the launcher's children do."""
+        path = (self.out / "run_token").resolve()
+        path.unlink(missing_ok=True)
+        with os.fdopen(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "w") as f:
+            f.write(token + "\n")
+        return path
+
+    def _start(self, name: str, cmd: list[str], env: dict[str, str]) -> None:
+        self.children.append(Child(name, cmd, env, self.out / "logs" / f"{name}.log", self.progress.line))
+
+    def _supervise(self) -> Finding | None:
+        """Wait for the run to end (the simulator's exit, or with an external simulator every child's),
+        then for the others; returns what died, if anything did."""
+        simulator_here = self.args.composed or SIMULATOR not in self.externals
+        main = self.children[-1] if simulator_here else None  # the simulator, or the composed graph
+        ended_at = None
+        join_deadline = time.monotonic() + self.discovery_timeout
+        polls = 0
+        try:
+            while True:
+                time.sleep(0.05)
+                polls += 1
+                if polls % 10 == 1:
+                    self.shm.note(c.proc.pid for c in self.children if c.returncode is None)
+                if self.stop_signal:
+                    return None
+                if main is None and not self.progress.started.is_set() and time.monotonic() > join_deadline:
+                    return Finding("simulator_not_joined", {"node": SIMULATOR, "timeout": self.discovery_timeout})
+                for child in self.children:
+                    code = child.returncode
+                    # nodes exit 0 only after the simulator's end (one that did earlier would be caught
+                    # by the simulator's input timeout); the simulator's exit code is the run status
+                    ok = code is None or (code in EXIT_STATUSES if child is main else code == 0)
+                    if not ok:
+                        what = ("the composed graph process" if child.name == "graph" else f"node '{child.name}'")
+                        if child.name == RECORDER and code == EXIT_DISK_FULL:
+                            died = Finding("disk_full", {"bag": self.bag})
+                        else:
+                            died = Finding("node_refused_parameters" if code == EXIT_CONFIG else "node_died",
+                                           {"what": what, "exit": child.describe_exit()})
+                        print(f"[launch] {died.line}: stopping the others", file=sys.stderr)
+                        return died
+                if ended_at is None and main is not None and main.returncode is not None:
+                    ended_at = time.monotonic()
+                if all(c.returncode is not None for c in self.children) or (
+                        ended_at is not None and time.monotonic() - ended_at > STOP_GRACE):
+                    return None
+        finally:  # the simulator first: its final status (with the published counts) lets the
+            # recorder close its bag with every message; a recorder signalled at the same time may
+            # close on a quiet moment before the last messages arrive
+            first = self.stop_signal or signal.SIGINT
+            stop_all([main] if main else [], STOP_GRACE, first)
+            stop_all(self.children, STOP_GRACE, first)
+
+    def _recover_bag(self) -> tuple[str, bool]:
+        """A bag the recorder did not close (it was killed): rewrite it complete from every intact
+        chunk (quad_bag.writer.recover), so every reader opens it; returns what was done, and
+        whether a full disk kept it from being done."""
+        if self.bag is None or not self.bag.is_dir() or (self.bag / "metadata.yaml").is_file():
+            return "", False
+        from quad_bag.reader import BagError
+        from quad_bag.writer import recover
+        written = sum(f.stat().st_size for f in self.bag.glob("*.mcap"))
+        free = shutil.disk_usage(self.bag).free
+        if free < 2 * written + (1 << 20):  # the rewrite beside it, and room to spare
+            note = (f"disk full: bag not closed by the recorder, and no room to recover it beside itself "
+                    f"({free} bytes free at {self.bag}, {written} written); its complete chunks stay as written "
+                    f"(python -m quad_bag.writer recover {self.bag} once there is room)")
+            print(f"[launch] {note}", file=sys.stderr)
+            return note, True
+        try:
+            found = recover(self.bag)
+        except BagError as exc:
+            return f"bag not closed by the recorder and not recoverable: {exc}", False
+        except OSError as exc:
+            what = "disk full" if disk_full(exc) else exc.strerror or str(exc)
+            return f"{what}: bag not closed by the recorder and not recovered ({exc}); left as written", disk_full(exc)
+        note = (f"bag not closed by the recorder: recovered {sum(found.counts.values())} messages from its "
+                f"complete chunks ({found.dropped_bytes} damaged bytes dropped; the chunk being filled was lost)")
+        print(f"[launch] {note}", file=sys.stderr)
+        return note, False
+
+    def _bag_missing(self, setup, published: dict[str, int]) -> dict[str, int]:
+        """Per topic the recorder records (its include/exclude), how many of the messages the nodes
+        published the bag lacks (none: {})."""
+        if self.bag is None or not self.bag.is_dir():
+            return {}
+        (recorder,) = setup.nodes[RECORDER]
+        published = {t: n for t, n in published.items() if recorder.selects(t)}
+        from quad_bag.reader import BagError, BagReader
+        try:
+            counts = BagReader(self.bag).counts()
+        except BagError:
+            return {}
+        return {t: n - counts.get(t, 0) for t, n in published.items() if n > counts.get(t, 0)}
+
+    def _report(self, setup, status_file: Path, died: Finding | None) -> int:
+        """metrics.json (and status.json if the simulator wrote none), the findings' lines, the exit
+        status (quad_launcher.outcome). Whatever fails on the way (an unreadable bag, a full
+        disk) becomes part of the reason: the launcher never ends a run with a traceback."""
+        findings = [died] if died else []
+        try:
+            status = json.loads(status_file.read_text()) if status_file.is_file() else None
+        except (OSError, ValueError) as exc:
+            status = None
+            findings.append(Finding("status_unreadable", {"error": exc}))
+        try:
+            bag_note, recovery_disk_full = self._recover_bag()
+        except OSError as exc:
+            bag_note, recovery_disk_full = f"bag not recovered: {exc}", disk_full(exc)
+        if recovery_disk_full and not any(f.way == "disk_full" for f in findings):
+            findings.append(Finding("bag_not_recovered_disk_full", {"note": bag_note.split(";")[0]}))
+        deaths = "; ".join(f.line for f in findings) or None
+        try:
+            metrics = run_metrics_from_status(setup.run, status, self.bag, deaths, self.stop_signal,
+                                              self.args.check_offline)
+        except Exception as exc:  # noqa: BLE001 (the report must be written whatever broke)
+            metrics = run_metrics_from_status(setup.run, status, None, deaths, self.stop_signal)
+            metrics["bag_error"] = f"{type(exc).__name__}: {exc}"
+        metrics["shm_removed"] = len(self.shm_removed)  # FastDDS files its dead processes left in /dev/shm
+        if bag_note:
+            metrics["bag_note"] = bag_note
+        if self.stop_signal:
+            findings.append(Finding("interrupted", {"signal": self.stop_signal}))
+        absent = set((status or {}).get("absent", ()))  # the expected nodes that never reported
+        if died and died.way == "simulator_not_joined":
+            absent.add(SIMULATOR)
+        findings += self._checks(setup, metrics, absent)
+        metrics["status"] = forced_status(findings, metrics["status"])
+        findings.append(final(metrics["status"], metrics["reason"]))
+        ending = verdict(findings)
+        metrics["ending"] = ending.way
+        if status is None:  # the simulator wrote none (it died, or never started ticking): ours
+            status = {k: metrics.get(k) for k in ("status", "reason", "ticks", "wall_s", "published")}
+            status["written_by"] = "launcher"
+            self._write(status_file, status)
+        elif status["status"] != metrics["status"]:  # what the simulator could not know (a node died
+            # after its end, the bag failed): both reports say the same
+            status.update(status=metrics["status"], reason=metrics["reason"], amended_by="launcher")
+            self._write(status_file, status)
+        self._write(self.out / "metrics.json", metrics)
+        print(json.dumps(metrics, indent=2))
+        for finding in findings:
+            if finding.way in CHECKED:
+                print(f"[launch] {finding.line}", file=sys.stderr)
+        print(f"[launch] {findings[-1].line} (metrics: {self.out / 'metrics.json'})", file=sys.stderr)
+        return ending.exit_code()
+
+    def _checks(self, setup, metrics: dict, absent: set[str]) -> list[Finding]:
+        """The findings of the launcher's own checks once the run has ended: external nodes that
+        never joined (``absent``: the nodes that never reported), untrusted messages, a graph that
+        differs from the offline runner, a lossy bag."""
+        found = [Finding("external_not_joined", {"node": name, "timeout": self.discovery_timeout})
+                 for name in self.externals if name in absent]
+        untrusted = {k: metrics.get(k) or 0 for k in ("rejected", "intrusions")}
+        untrusted["foreign"] = sum((metrics.get("foreign") or {}).values())
+        if any(untrusted.values()) and not self.args.tolerate_rejected:
+            found.append(Finding("untrusted", untrusted))
+        if self.args.check_offline:
+            diff = metrics["offline_difference"] or {"series": None}
+            bad = {k: v for k, v in diff.items() if v != 0.0}
+            if bad:
+                found.append(Finding("offline_different", {"different": bad}))
+            else:
+                print("[launch] graph vs offline runner: identical in every signal", file=sys.stderr)
+        missing = self._bag_missing(setup, metrics["published"])
+        if missing:  # the bag is the run's product: a lossy one is a failed run
+            metrics["bag_missing"] = missing
+            found.append(Finding("bag_lacks_messages", {"missing": missing}))
+        return found
+
+    @staticmethod
+    def _write(path: Path, doc: dict) -> None:
+        try:
+            path.write_text(json.dumps(doc, indent=2) + "\n")
+        except OSError as exc:
+            print(f"[launch] could not write {path}: {exc}", file=sys.stderr)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    try:
+        return Launch(args).run()
+    except (ConfigError, ParameterError, DomainBusy) as exc:
+        print(f"launch.py: {exc}", file=sys.stderr)
+        return EXIT_CONFIG
+
+
+if __name__ == "__main__":
+    sys.exit(main())

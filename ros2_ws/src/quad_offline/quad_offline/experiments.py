@@ -1,0 +1,73 @@
+"""The article's experiment set (section 3.3) and one offline run written to disk.
+
+Each experiment is a list of ``--set`` overrides on top of a scenario config (paper.yaml or
+paper_T10.yaml), so the offline runner and the graph's experiment command run the same six.
+"""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import yaml
+
+from quad_offline.analysis.metrics import TimeSeries, run_accumulator, run_record
+from quad_offline.analysis.series_file import SeriesWriter
+from quad_run.run_config import OFFLINE_PARAMS, RunConfig, params_tree
+
+if TYPE_CHECKING:
+    from quad_offline.closed_loop import ProgressCallback
+
+EXPERIMENTS: dict[str, list[str]] = {
+    "case1": ["position_controller.mode=case1"],
+    "case2_zero": ["position_controller.mode=case2", "position_controller.case2.initial_gains=zero"],
+    "case2_baseline": ["position_controller.mode=case2",
+                       "position_controller.case2.initial_gains=baseline"],
+    "baseline": ["position_controller.mode=baseline"],
+    # "the PID-controllers of altitude, attitude and position from the ParrotMinidroneHover project"
+    "pid": ["position_controller.mode=pid", "attitude_controller.mode=pid"],
+    "pid_nn": ["position_controller.mode=pid_nn", "attitude_controller.mode=pid"],
+}
+
+
+SERIES_CHUNK = 10_000  # ticks of the series held at a time
+_SAID: set[str] = set()
+
+
+def _say_once(line: str) -> None:
+    """``line`` on stderr, once per process (a sweep runs many flights)."""
+    if line not in _SAID:
+        _SAID.add(line)
+        print(f"[offline] {line}", file=sys.stderr)
+
+
+def run_offline(cfg: RunConfig, out: Path | None, progress: ProgressCallback | None = None) -> dict:
+    """Run ``cfg`` through the closed loop; write out/series.npz and out/metrics.json (if ``out``).
+    The series streams into the metrics and the file as it is flown: memory does not grow with the
+    run's length."""
+    from quad_offline.closed_loop import ClosedLoop  # its kernels compile on import: after the checks
+    loop = ClosedLoop(cfg)
+    for role in loop.python_steps:
+        _say_once(f"the {role}'s step is not compiled (numba): the offline runner flies it as Python, "
+                  "slower, with the same numbers")
+    measured = run_accumulator(cfg)
+    writer = SeriesWriter(out / "series.npz") if out is not None else None
+
+    def into(piece: TimeSeries) -> None:
+        measured.add(piece)
+        if writer is not None:
+            writer.add(piece)
+
+    try:
+        result = loop.run(progress, chunk=SERIES_CHUNK, into=into)
+    finally:
+        if writer is not None:
+            writer.close()
+    metrics = run_record(measured.result(), cfg, result.status, result.reason, result.wall_s)
+    metrics["startup_s"] = result.startup_s
+    if out is not None:
+        (out / OFFLINE_PARAMS).write_text("# written by scripts/simulate.py: every parameter of this run\n"
+                                          + yaml.safe_dump(params_tree(cfg), sort_keys=False))
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n")
+    return metrics

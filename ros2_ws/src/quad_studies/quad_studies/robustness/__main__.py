@@ -1,0 +1,115 @@
+#!/usr/bin/env python3
+"""Regenerate the measured blocks of docs/robustness.md: every experiment of the article's set on
+every preset under config/scenarios/ (the T = 10 s eight of config/paper_T10.yaml), offline.
+
+    .venv/bin/python scripts/robustness.py           # all runs; rewrites the doc's generated blocks
+    .venv/bin/python scripts/robustness.py --check   # exit 1 if a generated block would change
+
+The numbers live only between ``<!-- BEGIN robustness:NAME -->`` and ``<!-- END robustness:NAME -->``
+markers (quad_studies.doc_blocks); the prose around them is written by hand. Every flight goes through
+the offline closed loop of scripts/simulate.py (quad_studies.robustness.flights), never the graph: the
+two are equal bit for bit (tests/test_launch.py), the offline loop is the fast one.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+from quad_studies.doc_blocks import fmt, table, write_or_check
+from quad_offline.experiments import EXPERIMENTS
+from quad_run.paths import DOCS_DIR
+from quad_studies.robustness import causes, coverage
+from quad_studies.robustness.flights import Flight, fly
+from quad_studies.robustness.presets import SCENARIOS, Preset, discover
+
+DOC = DOCS_DIR / "robustness.md"
+HEADER = ["preset", "experiment", "status", "xy_ise [m^2 s]", "z_err_30_35 [m]", "z_err_60_65 [m]",
+          "max_tilt_deg", "rotor at a limit [%]", "NN R^2 XY", "NN Z share"]
+ADDED = ["added Delta RMS [m/s^2]", "NN takes up"]  # plant presets only: against the calm flight
+
+
+def status_cell(f: Flight) -> str:
+    return "done" if f.done else f"**{f.metrics['status']}** at {f.metrics['duration_s']:.2f} s"
+
+
+def pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.0f} %"
+
+
+class Robustness:
+    """All flights and the doc blocks made from them."""
+
+    def __init__(self, presets: list[Preset], experiments: list[str], log=None) -> None:
+        self.presets = presets
+        self.experiments = experiments
+        self.flights: dict[tuple[str, str], Flight] = {}
+        for preset in presets:
+            for name in experiments:
+                t0 = time.perf_counter()
+                f = self.flights[preset.name, name] = fly(preset, name)
+                if log is not None:
+                    print(f"[robustness] {preset.name:16s} {name:15s} {f.metrics['status']:9s} "
+                          f"{time.perf_counter() - t0:5.1f} s", file=log, flush=True)
+        self.calm = presets[0]
+
+    def row(self, f: Flight) -> list[str]:
+        m = f.metrics
+        return [f.preset.name, f.experiment, status_cell(f), fmt(m["xy_ise"], ".3f"), fmt(m["z_err_30_35"], ".3f"),
+                fmt(m["z_err_60_65"], ".3f"), fmt(m["max_tilt_deg"], ".1f"),
+                pct(causes.rotor_at_limit(f, f.mask(5.0, 65.0))),
+                fmt(coverage.xy_r_squared(f), ".2f"), pct(coverage.z_share(f))]
+
+    def added_cells(self, f: Flight) -> list[str]:
+        extra = None if f.preset is self.calm else coverage.added(f, self.flights[self.calm.name, f.experiment])
+        return ["-", "-"] if extra is None else [f"{extra[0]:.3f}", pct(extra[1])]
+
+    def plant_results(self) -> str:
+        rows = [self.row(f) + self.added_cells(f) for p in self.presets if not p.trajectory
+                for f in (self.flights[p.name, name] for name in self.experiments)]
+        return table(HEADER + ADDED, rows)
+
+    def trajectory_results(self) -> str:
+        rows = [self.row(self.flights[p.name, name]) for p in self.presets if p.trajectory for name in self.experiments]
+        return table(HEADER, rows)
+
+    def presets_block(self) -> str:
+        rows = [[f"`{p.name}`", " + ".join(path.name for path in p.files), p.description] for p in self.presets]
+        return table(["preset", "layers (later wins)", "what it changes"], rows)
+
+    def failures(self) -> str:
+        lines = [f"- `{f.preset.name}` / {f.experiment}: {causes.cause(f)}"
+                 for f in self.flights.values() if not f.done]
+        return "\n".join(lines) if lines else "No flight failed."
+
+    def summary(self) -> str:
+        """Per preset: which experiments finished, and the best xy_ise among them."""
+        rows = []
+        for p in self.presets:
+            flights = [self.flights[p.name, name] for name in self.experiments]
+            done = [f for f in flights if f.done]
+            best = min(done, key=lambda f: f.metrics["xy_ise"]) if done else None
+            rows.append([f"`{p.name}`", f"{len(done)} / {len(flights)}",
+                         ", ".join(f.experiment for f in flights if not f.done) or "-",
+                         "-" if best is None else f"{best.experiment} ({best.metrics['xy_ise']:.3f})"])
+        return table(["preset", "finished", "failed", "lowest xy_ise [m^2 s]"], rows)
+
+    def blocks(self) -> dict[str, str]:
+        return {"presets": self.presets_block(), "summary": self.summary(), "eight": self.plant_results(),
+                "trajectories": self.trajectory_results(), "failures": self.failures()}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--check", action="store_true", help="exit 1 if a generated block of the doc would change")
+    ap.add_argument("--doc", type=Path, default=DOC, help="the markdown file with the generated blocks")
+    ap.add_argument("--scenarios", type=Path, default=SCENARIOS, help="the directory of the presets")
+    ap.add_argument("--quiet", action="store_true", help="no line per flight")
+    args = ap.parse_args(argv)
+    study = Robustness(discover(args.scenarios), list(EXPERIMENTS), None if args.quiet else sys.stderr)
+    return write_or_check(args.doc, study.blocks(), "robustness", "scripts/robustness.py", args.check)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,43 @@
+"""The offline runs of the study: each experiment of quad_offline.experiments (every position
+mode, Case II from both initial gains) on each preset, through the closed loop of
+scripts/simulate.py and its metrics."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quad_offline.analysis.metrics import TimeSeries, run_metrics
+from quad_offline.closed_loop import ClosedLoop
+from quad_offline.experiments import EXPERIMENTS
+from quad_studies.robustness.presets import Preset
+from quad_run.run_config import RunConfig, load_run_config
+
+
+@dataclass
+class Flight:
+    preset: Preset
+    experiment: str
+    cfg: RunConfig
+    series: TimeSeries
+    metrics: dict
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.cfg.rates.attitude_rate
+
+    @property
+    def done(self) -> bool:
+        return self.metrics["status"] == "done"
+
+    def mask(self, lo: float, hi: float) -> np.ndarray:
+        """Ticks with t in [lo, hi)."""
+        t = self.series.t
+        return (t >= lo - 1e-9) & (t < hi - 1e-9)
+
+
+def fly(preset: Preset, experiment: str) -> Flight:
+    cfg = load_run_config(list(preset.files), EXPERIMENTS[experiment])
+    result = ClosedLoop(cfg).run()
+    metrics = run_metrics(result.series, cfg, result.status, result.reason, result.wall_s)
+    return Flight(preset, experiment, cfg, result.series, metrics)
