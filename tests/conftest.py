@@ -6,6 +6,7 @@ fixtures. Every rclpy graph the tests start in this process stays on this machin
 (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, as the launcher sets it for its runs).
 """
 import os
+import signal
 import subprocess
 
 import pytest
@@ -20,6 +21,10 @@ PYTHON = str(ROOT / ".venv" / "bin" / "python")  # the interpreter of subprocess
 CONFIG = CONFIG_DIR / "paper_T10.yaml"  # the article's scenario cut to 10 s
 
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+# A suite started in the background of a non-interactive shell (`cmd &`) inherits SIGINT ignored,
+# and every process it starts would ignore the Ctrl-C the tests send: give the children the default.
+if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 __all__ = ["CONFIG", "PYTHON", "ROOT", "in_namespace"]
 
