@@ -16,7 +16,7 @@ from quad_offline.analysis.bag_series import changes_from_bag, stream_series
 from quad_offline.analysis.metrics import TimeSeries, run_accumulator, run_record
 from quad_run.run_config import RunConfig
 from quad_bag.reader import BagError, BagReader
-from quad_msgs_py.run_status import ABORTED, DONE
+from quad_msgs_py.run_status import ABORTED
 from quad_msgs_py.topics import FOREIGN_PREFIX
 
 
@@ -41,19 +41,21 @@ def run_metrics_from_status(run: RunConfig, status: dict | None, bag: Path | Non
                             stop_signal: int, check_offline: bool = False) -> dict[str, Any]:
     """metrics.json of a graph run: quad_offline.analysis.metrics.run_metrics of the bag's series when there is
     a bag, with the status, ticks and wall time the simulator reported, and ``foreign``: the messages
-    on graph topics the recorder kept apart as not the graph's, per topic (quad_bag.screen)."""
+    on graph topics the recorder kept apart as not the graph's, per topic (quad_bag.screen).
+    ``died`` (what went wrong, as the launcher's findings say it) leads the reason; the status stays
+    the simulator's, which the findings may override (quad_launcher.outcome.forced_status), or
+    ``aborted`` when the simulator wrote none."""
     if status is None:
         reason = died or (f"stopped by signal {stop_signal}" if stop_signal else "the simulator wrote no status")
         status = {"status": ABORTED, "reason": reason, "ticks": 0, "wall_s": 0.0, "published": {}, "reported": False}
     elif died:
-        status = {**status, "status": ABORTED if status["status"] == DONE else status["status"],
-                  "reason": f"{died}; {status['reason']}"}
+        status = {**status, "reason": f"{died}; {status['reason']}"}
     measured, kept, bag_error, foreign, n = run_accumulator(run), [], None, {}, 0
     if bag is not None:
         def into(piece: TimeSeries) -> None:
             measured.add(piece)
             if check_offline:
-                kept.append(piece.copy())
+                kept.append(piece)  # stream_series hands over a new piece each time
 
         try:
             reader = BagReader(bag)

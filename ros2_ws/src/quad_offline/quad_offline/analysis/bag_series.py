@@ -67,7 +67,7 @@ def series_from_bag(bag: Path | BagReader, run: RunConfig) -> TimeSeries:
     """The TimeSeries of a recorded run (ticks: as many as every topic reached). BagError naming
     the first topic of SERIES_TOPICS the bag lacks."""
     pieces: list[TimeSeries] = []
-    stream_series(bag, run, lambda piece: pieces.append(piece.copy()))
+    stream_series(bag, run, pieces.append)
     return TimeSeries.concatenate(pieces) if pieces else TimeSeries.allocate(0, 0)
 
 
@@ -112,8 +112,8 @@ class PendingTopic:
 
 def stream_series(bag: Path | BagReader, run: RunConfig, into) -> int:
     """The TimeSeries of a recorded run handed to ``into`` in pieces, one chunk of the bag at a
-    time (memory for a chunk, whatever the run's length); returns its ticks (as many as every topic
-    reached). BagError naming the first topic of SERIES_TOPICS the bag lacks."""
+    time (memory for a chunk, whatever the run's length; each piece is new, the receiver's to keep);
+    returns its ticks (as many as every topic reached). BagError naming the first topic of SERIES_TOPICS the bag lacks."""
     reader = bag if isinstance(bag, BagReader) else BagReader(bag)
     reader.require(*(t.name for t in SERIES_TOPICS))
     counts = reader.counts()
