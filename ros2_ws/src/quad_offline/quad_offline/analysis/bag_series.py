@@ -29,6 +29,7 @@ from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_T
                                  DISTURBANCE, MOTOR_CMD, MRAC_TELEMETRY, ODOM, ODOM_TRUE, PARAMETER_EVENTS, REFERENCE,
                                  SIM_PARAMS, WIND, Topic)
 from quad_offline.analysis.metrics import TimeSeries, run_metrics
+from quad_offline.recorded import RECORDED
 from quad_run.run_config import RunConfig
 from quad_bag.reader import BagError, BagReader
 
@@ -42,6 +43,7 @@ SCENARIO_TOPICS = (ODOM_TRUE, WIND, DISTURBANCE)
 """Per tick when the scenario disturbs the plant; without them the true state is the measured one
 and wind and disturbance are zero (the simulator publishes them only then)."""
 LAUNCHER_PARAMS = "params.yaml"  # written by scripts/launch.py next to the bag directory
+MOTOR_COLUMNS = {"velocity": slice(0, 4), "effort": slice(4, 8)}  # a /quad/motor_cmd row: speeds, then thrusts
 # Ticks a streamed series stays behind the ticks every topic reached: a message is written to the
 # bag as it arrives, and the lockstep keeps each tick's messages within its flow-control window
 # (250 ticks) of the ticks after it, so a message this far behind is never still to come.
@@ -136,7 +138,7 @@ def stream_series(bag: Path | BagReader, run: RunConfig, into) -> int:
         MRAC_TELEMETRY.name: (True, joints(MRAC_TELEMETRY, tel_names)),
         ATTITUDE_CMD.name: (True, joints(ATTITUDE_CMD, codecs.ATTITUDE_CMD_NAMES)),
         MOTOR_CMD.name: (False, lambda r: np.hstack([joints(MOTOR_CMD, codecs.ROTOR_NAMES, f, ("velocity", "effort"))(r)
-                                                     for f in ("velocity", "effort")])),
+                                                     for f in MOTOR_COLUMNS])),
         ACCEL_TRUE.name: (False, lambda r: codecs.vector_rows(r, accel=True)),
         ATTITUDE_TELEMETRY.name: (False, joints(ATTITUDE_TELEMETRY, codecs.ATTITUDE_TELEMETRY_NAMES)),
         SIM_PARAMS.name: (True, joints(SIM_PARAMS, codecs.SIM_PARAMS_NAMES)),
@@ -144,6 +146,8 @@ def stream_series(bag: Path | BagReader, run: RunConfig, into) -> int:
         WIND.name: (False, lambda r: codecs.vector_rows(r, accel=False)),
         DISTURBANCE.name: (False, codecs.wrench_rows),
     }
+    columns = {MRAC_TELEMETRY.name: tel_fields, ATTITUDE_TELEMETRY.name: codecs.ATTITUDE_TELEMETRY_FIELDS,
+               SIM_PARAMS.name: codecs.SIM_PARAMS_FIELDS, MOTOR_CMD.name: MOTOR_COLUMNS}  # named fields of their rows
     scenario = [t.name for t in SCENARIO_TOPICS if counts.get(t.name, 0)]
     names_read = [t.name for t in SERIES_TOPICS] + scenario
     pending: dict[str, PendingTopic] = {}
@@ -170,43 +174,38 @@ def stream_series(bag: Path | BagReader, run: RunConfig, into) -> int:
             topic.add(_ticks(rows, tick_ns), values, reach.get(name, 1))
         ready = min((pending[name].end if name in pending else 0) for name in ends) - HOLD_BACK
         if ready > done and SIM_PARAMS.name in pending:
-            into(_piece(pending, done, ready, dt, theta_size, tel_fields, scenario))
+            into(_piece(pending, done, ready, dt, theta_size, columns, scenario))
             done = ready
     n = complete_ticks({name: pending[name].end if name in pending else 0 for name in limiting},
                        SIM_PARAMS.name in pending)
     if n > done:
-        into(_piece(pending, done, n, dt, theta_size, tel_fields, scenario))
+        into(_piece(pending, done, n, dt, theta_size, columns, scenario))
     return max(n, done)
 
 
 def _piece(pending: dict[str, PendingTopic], start: int, stop: int, dt: float, theta_size: int,
-           tel_fields: dict[str, slice], scenario: list[str]) -> TimeSeries:
-    """Ticks start .. stop - 1 of the series from the topics' pending messages."""
-    n = stop - start
-    piece = TimeSeries.allocate(n, theta_size)
-    piece.t[:] = np.arange(start, stop) * dt
-
-    def rows(topic: Topic, width: int) -> np.ndarray:
-        return pending[topic.name].rows(start, stop) if topic.name in pending else np.zeros((n, width))
-
-    piece.state[:] = rows(ODOM, 12)
-    piece.reference[:] = rows(REFERENCE, 10)
-    piece.u[:] = rows(ACCEL_CMD, 3)
-    piece.delta_hat[:] = rows(DELTA_HAT, 3)
-    tel = rows(MRAC_TELEMETRY, max((f.stop for f in tel_fields.values()), default=0))
-    piece.x_ref[:], piece.nn_norms[:], piece.theta[:] = (tel[:, tel_fields[f]] for f in ("x_ref", "norms", "theta"))
-    piece.attitude_cmd[:] = rows(ATTITUDE_CMD, 4)
-    motor = rows(MOTOR_CMD, 8)
-    piece.rotor_speeds[:], piece.rotor_thrusts[:] = motor[:, :4], motor[:, 4:]
-    piece.accel_true[:] = rows(ACCEL_TRUE, 3)
-    att, fields = rows(ATTITUDE_TELEMETRY, 12), codecs.ATTITUDE_TELEMETRY_FIELDS
-    piece.attitude_torque[:], piece.attitude_x_ref[:], piece.attitude_delta_hat[:] = (
-        att[:, fields[f]] for f in ("torque", "x_ref", "delta_hat"))
-    params, fields = rows(SIM_PARAMS, 4), codecs.SIM_PARAMS_FIELDS
-    piece.mass[:], piece.inertia[:] = params[:, fields["mass"]][:, 0], params[:, fields["inertia"]]
-    piece.state_true[:] = rows(ODOM_TRUE, 12) if ODOM_TRUE.name in scenario else piece.state
-    piece.wind[:] = rows(WIND, 3)
-    piece.disturbance[:] = rows(DISTURBANCE, 6)
+           columns: dict[str, dict[str, slice]], scenario: list[str]) -> TimeSeries:
+    """Ticks start .. stop - 1 of the series from the topics' pending messages: every signal of
+    quad_offline.recorded.RECORDED from its topic's rows (``columns``: the named fields of a topic's
+    rows); a topic without messages leaves zeros, a scenario topic the signal's undisturbed value."""
+    piece = TimeSeries.allocate(stop - start, theta_size)
+    rows: dict[str, np.ndarray] = {}
+    for signal in RECORDED:
+        out = getattr(piece, signal.name)
+        topic = signal.topic
+        if topic is None:  # the tick's time
+            out[:] = np.arange(start, stop) * dt
+            continue
+        if signal.undisturbed and topic.name not in scenario:
+            out[:] = piece.undisturbed(signal.name)
+            continue
+        if topic.name not in pending:
+            continue
+        if topic.name not in rows:
+            rows[topic.name] = pending[topic.name].rows(start, stop)
+        at = signal.columns
+        values = rows[topic.name] if at is None else rows[topic.name][:, columns[topic.name][at] if isinstance(at, str) else at]
+        out[:] = values[:, 0] if signal.width == 0 else values
     return piece
 
 

@@ -9,7 +9,7 @@ scenario corrupts the odometry) against the reference the controllers were given
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import field, fields, make_dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -17,48 +17,23 @@ import numpy as np
 
 from quad_msgs_py import state as S
 from quad_mrac.position_controller_template import POSITION_CONTROLLERS
+from quad_offline.recorded import RECORDED, SCENARIO_FIELDS
 
 if TYPE_CHECKING:
     from quad_run.run_config import RunConfig
 
 XY_WINDOW = (5.0, 65.0)  # the figure-eight phase of the article [s]
 Z_WINDOWS = {"z_err_30_35": (30.0, 35.0), "z_err_60_65": (60.0, 65.0)}  # before/after the mass step
-SCENARIO_FIELDS = {"state_true": S.SIZE, "wind": 3, "disturbance": 6}  # the scenario truth: field -> width
 
 
-@dataclass
-class TimeSeries:
-    """One row per lockstep tick k (t_k = k / attitude_rate); the signals of that tick."""
-    t: np.ndarray  # (n,) [s]
-    state: np.ndarray  # (n, 12) measured state (odometry) at t_k
-    reference: np.ndarray  # (n, 10) trajectory generator output in force at t_k (sampled on position ticks)
-    u: np.ndarray  # (n, 3) position controller output of eq (11) in force at t_k [m/s^2]
-    delta_hat: np.ndarray  # (n, 3) NN output (13) [m/s^2]; zeros without NN
-    x_ref: np.ndarray  # (n, 6) reference-model state; zeros without one
-    nn_norms: np.ndarray  # (n, 2) ||W_hat||_F, ||V_hat||_F
-    attitude_cmd: np.ndarray  # (n, 4) roll_d, pitch_d, yaw_d [rad], T [N]
-    rotor_speeds: np.ndarray  # (n, 4) motor command [rad/s]
-    rotor_thrusts: np.ndarray  # (n, 4) commanded rotor thrusts [N]
-    accel_true: np.ndarray  # (n, 3) true inertial acceleration, mean over [t_k, t_k+1) [m/s^2]
-    mass: np.ndarray  # (n,) true mass over [t_k, t_k+1) [kg]
-    inertia: np.ndarray  # (n, 3) true inertia diagonal [kg m^2]
-    attitude_torque: np.ndarray  # (n, 3) attitude controller torques [N m]
-    attitude_x_ref: np.ndarray  # (n, 6) attitude reference-model state; zeros for pid
-    attitude_delta_hat: np.ndarray  # (n, 3) attitude NN output [rad/s^2]; zeros for pid
-    theta: np.ndarray  # (n, 27) Case II gains theta_hat (row-major 9x3); (n, 0) otherwise
-    state_true: np.ndarray  # (n, 12) true state at t_k (attitude through the quaternion)
-    wind: np.ndarray  # (n, 3) true wind over [t_k, t_k+1), world [m/s]
-    disturbance: np.ndarray  # (n, 6) force, torque the scenario adds, body [N, N m] (quad_sim.simulator)
+class _Series:
+    """The methods of :data:`TimeSeries` (its fields: quad_offline.recorded.RECORDED)."""
 
     @classmethod
     def allocate(cls, n: int, theta_size: int) -> "TimeSeries":
-        """Zero-filled series for n ticks."""
-        widths = {"t": 0, "mass": 0, "state": S.SIZE, "reference": S.REF_SIZE, "u": 3, "delta_hat": 3,
-                  "x_ref": 6, "nn_norms": 2, "attitude_cmd": S.ATT_SIZE, "rotor_speeds": 4,
-                  "rotor_thrusts": 4, "accel_true": 3, "inertia": 3, "attitude_torque": 3,
-                  "attitude_x_ref": 6, "attitude_delta_hat": 3, "theta": theta_size, **SCENARIO_FIELDS}
-        return cls(**{name: np.zeros(n) if w == 0 and name in ("t", "mass") else np.zeros((n, w))
-                      for name, w in widths.items()})
+        """Zero-filled series for n ticks (``theta_size`` columns of theta)."""
+        return cls(**{s.name: np.zeros(n) if s.width == 0 else np.zeros((n, theta_size if s.width is None else s.width))
+                      for s in RECORDED})
 
     def truncated(self, n: int) -> "TimeSeries":
         """The first n ticks."""
@@ -66,10 +41,10 @@ class TimeSeries:
 
     def rows(self, start: int, stop: int) -> "TimeSeries":
         """Ticks start .. stop - 1 of this series (views)."""
-        return TimeSeries(**{f.name: getattr(self, f.name)[start:stop] for f in fields(self)})
+        return type(self)(**{f.name: getattr(self, f.name)[start:stop] for f in fields(self)})
 
     def copy(self) -> "TimeSeries":
-        return TimeSeries(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
+        return type(self)(**{f.name: getattr(self, f.name).copy() for f in fields(self)})
 
     @classmethod
     def concatenate(cls, pieces: "list[TimeSeries]") -> "TimeSeries":
@@ -107,6 +82,13 @@ class TimeSeries:
     def delta_ideal(self) -> np.ndarray:
         """Delta_ideal = a_true - u (eq 9, Case I): what the compensator should output."""
         return self.accel_true - self.u
+
+
+TimeSeries = make_dataclass("TimeSeries", [(s.name, np.ndarray, field(metadata={"doc": s.doc})) for s in RECORDED],
+                            bases=(_Series,))
+TimeSeries.__module__ = __name__  # pickled by reference, as a class written here would be
+TimeSeries.__doc__ = ("One row per lockstep tick k (t_k = k / attitude_rate); the signals of that tick, one field "
+                      "per entry of quad_offline.recorded.RECORDED (its doc: the field's metadata).")
 
 
 WINDOW_GIVEN, WINDOW_ARTICLE, WINDOW_WHOLE = "given", "article", "whole flight"  # metrics' window_origin
