@@ -27,19 +27,19 @@ from quad_msgs_py.parameters import ScheduledChange
 from quad_msgs_py.run_status import ABORTED, FINAL, RunStatus
 from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_TELEMETRY, DELTA_HAT, DIAGNOSTICS,
                                  DISTURBANCE, MOTOR_CMD, MRAC_TELEMETRY, ODOM, ODOM_TRUE, PARAMETER_EVENTS, REFERENCE,
-                                 SIM_PARAMS, WIND, Topic)
+                                 SIM_PARAMS, WIND, EVERY_POSITION_TICK, EVERY_TICK, Topic)
 from quad_offline.analysis.metrics import TimeSeries, run_metrics
 from quad_offline.recorded import RECORDED
 from quad_run.run_config import RunConfig
 from quad_bag.reader import BagError, BagReader
 
-PER_TICK = (ODOM, MOTOR_CMD, ACCEL_TRUE, ATTITUDE_TELEMETRY)  # one message every tick
-PER_POSITION_TICK = (REFERENCE, ACCEL_CMD, DELTA_HAT, MRAC_TELEMETRY, ATTITUDE_CMD)  # every decimation ticks
-SERIES_TOPICS = (*PER_TICK, *PER_POSITION_TICK, SIM_PARAMS)
-"""The topics a TimeSeries needs (a bag without one of them cannot be analysed)."""
+SERIES_TOPICS = tuple(dict.fromkeys(s.topic for s in RECORDED if s.topic is not None and not s.undisturbed))
+"""The topics a TimeSeries needs (quad_offline.recorded; a bag without one of them cannot be analysed)."""
+PER_TICK = tuple(t for t in SERIES_TOPICS if t.cadence == EVERY_TICK)  # one message every tick
+PER_POSITION_TICK = tuple(t for t in SERIES_TOPICS if t.cadence == EVERY_POSITION_TICK)  # every decimation ticks
 TELEMETRY = (DELTA_HAT, MRAC_TELEMETRY, ATTITUDE_TELEMETRY)
 """Topics a node of one's own (launch.py --external) may leave without a message: zeros in the series."""
-SCENARIO_TOPICS = (ODOM_TRUE, WIND, DISTURBANCE)
+SCENARIO_TOPICS = tuple(s.topic for s in RECORDED if s.undisturbed)
 """Per tick when the scenario disturbs the plant; without them the true state is the measured one
 and wind and disturbance are zero (the simulator publishes them only then)."""
 LAUNCHER_PARAMS = "params.yaml"  # written by scripts/launch.py next to the bag directory
@@ -130,22 +130,23 @@ def stream_series(bag: Path | BagReader, run: RunConfig, into) -> int:
     def joints(topic: Topic, joint_names, field_name: str = "position", fields=("position",)):
         return lambda rows: codecs.joint_state_rows(rows, topic.name, joint_names, field_name, fields)
 
-    decoders = {  # topic -> (held, decode rows -> values)
-        ODOM.name: (False, codecs.odometry_rows),
-        REFERENCE.name: (True, codecs.reference_rows),
-        ACCEL_CMD.name: (True, lambda r: codecs.vector_rows(r, accel=True)),
-        DELTA_HAT.name: (True, lambda r: codecs.vector_rows(r, accel=False)),
-        MRAC_TELEMETRY.name: (True, joints(MRAC_TELEMETRY, tel_names)),
-        ATTITUDE_CMD.name: (True, joints(ATTITUDE_CMD, codecs.ATTITUDE_CMD_NAMES)),
-        MOTOR_CMD.name: (False, lambda r: np.hstack([joints(MOTOR_CMD, codecs.ROTOR_NAMES, f, ("velocity", "effort"))(r)
-                                                     for f in MOTOR_COLUMNS])),
-        ACCEL_TRUE.name: (False, lambda r: codecs.vector_rows(r, accel=True)),
-        ATTITUDE_TELEMETRY.name: (False, joints(ATTITUDE_TELEMETRY, codecs.ATTITUDE_TELEMETRY_NAMES)),
-        SIM_PARAMS.name: (True, joints(SIM_PARAMS, codecs.SIM_PARAMS_NAMES)),
-        ODOM_TRUE.name: (False, lambda r: codecs.odometry_rows(r, ODOM_TRUE.name)),
-        WIND.name: (False, lambda r: codecs.vector_rows(r, accel=False)),
-        DISTURBANCE.name: (False, codecs.wrench_rows),
+    decoders = {  # topic -> decode rows -> values
+        ODOM.name: codecs.odometry_rows,
+        REFERENCE.name: codecs.reference_rows,
+        ACCEL_CMD.name: lambda r: codecs.vector_rows(r, accel=True),
+        DELTA_HAT.name: lambda r: codecs.vector_rows(r, accel=False),
+        MRAC_TELEMETRY.name: joints(MRAC_TELEMETRY, tel_names),
+        ATTITUDE_CMD.name: joints(ATTITUDE_CMD, codecs.ATTITUDE_CMD_NAMES),
+        MOTOR_CMD.name: lambda r: np.hstack([joints(MOTOR_CMD, codecs.ROTOR_NAMES, f, ("velocity", "effort"))(r)
+                                             for f in MOTOR_COLUMNS]),
+        ACCEL_TRUE.name: lambda r: codecs.vector_rows(r, accel=True),
+        ATTITUDE_TELEMETRY.name: joints(ATTITUDE_TELEMETRY, codecs.ATTITUDE_TELEMETRY_NAMES),
+        SIM_PARAMS.name: joints(SIM_PARAMS, codecs.SIM_PARAMS_NAMES),
+        ODOM_TRUE.name: lambda r: codecs.odometry_rows(r, ODOM_TRUE.name),
+        WIND.name: lambda r: codecs.vector_rows(r, accel=False),
+        DISTURBANCE.name: codecs.wrench_rows,
     }
+    held = {t.name for t in (*SERIES_TOPICS, *SCENARIO_TOPICS) if t.cadence != EVERY_TICK}  # until their next message
     columns = {MRAC_TELEMETRY.name: tel_fields, ATTITUDE_TELEMETRY.name: codecs.ATTITUDE_TELEMETRY_FIELDS,
                SIM_PARAMS.name: codecs.SIM_PARAMS_FIELDS, MOTOR_CMD.name: MOTOR_COLUMNS}  # named fields of their rows
     scenario = [t.name for t in SCENARIO_TOPICS if counts.get(t.name, 0)]
@@ -168,9 +169,8 @@ def stream_series(bag: Path | BagReader, run: RunConfig, into) -> int:
                                    f"{tick_ns / 1e6:g} ms (median step {step / 1e6:g} ms): the bag was not "
                                    "recorded with this config's attitude_rate")
                 checked = True
-            held, decode = decoders[name]
-            values = decode(rows)
-            topic = pending.setdefault(name, PendingTopic(held, values.shape[1]))
+            values = decoders[name](rows)
+            topic = pending.setdefault(name, PendingTopic(name in held, values.shape[1]))
             topic.add(_ticks(rows, tick_ns), values, reach.get(name, 1))
         ready = min((pending[name].end if name in pending else 0) for name in ends) - HOLD_BACK
         if ready > done and SIM_PARAMS.name in pending:
