@@ -139,3 +139,14 @@ def test_a_scheduled_change_is_part_of_a_sweep_flights_key():
     retuned = cfg.with_schedule([parse_set_at("1.0", "position_controller.nn.gamma_w=2")])
     assert run_key(retuned, "offline") != run_key(cfg, "offline")
     assert run_key(retuned, "offline") == run_key(load_run_config(CONFIG, schedule=retuned.schedule), "offline")
+
+
+def test_a_sweep_flights_key_reads_every_parameter_by_its_ros_name():
+    """The key hashes the parameters as the nodes name them (``pid.kp_z``), not as a dataclass nests
+    them: moving a mode's gains into a group of its own leaves every key as it was."""
+    from quad_msgs_py.parameters import flatten
+    from quad_studies.sweep.key import parameter_set
+    cfg = load_run_config(CONFIG, ["position_controller.mode=pid", "position_controller.pid.kp_z=1.5"])
+    tree = parameter_set(cfg)["position_controller"]
+    assert set(tree) == {name.split(".")[0] for name in flatten(cfg.position_controller)}
+    assert tree["pid"]["kp_z"] == 1.5 and "modes" not in tree

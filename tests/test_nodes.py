@@ -468,6 +468,7 @@ def test_running_nodes_refuse_bad_or_read_only_changes_with_the_start_message_an
         d.send(ODOM, odom[1])
         d.spin_until(lambda: len(d.got[ACCEL_CMD.name]) == 2)
         retune(core, PositionControllerParams(mode="pid", modes={**core.params.modes, "pid": dataclasses.replace(core.own, kp_z=2.0)}))
+        assert core.own.kp_z == 2.0  # the mode's own parameters follow the change
         expected = core.update(decoded_state(odom[1]), decoded_ref(ref[1])).copy()
         unchanged = make_position_controller(PositionControllerParams(mode="pid"), LockstepRates())
         unchanged.update(decoded_state(odom[0]), decoded_ref(ref[0]))

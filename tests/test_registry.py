@@ -183,3 +183,46 @@ def test_the_python_loop_of_the_offline_runner_gives_the_compiled_loops_bits():
     for name, value in vars(compiled_run.series).items():
         assert np.array_equal(value, getattr(python_run.series, name)), name
     assert (python_run.status, python_run.reason) == (compiled_run.status, compiled_run.reason)
+
+
+def test_a_parameter_group_named_like_a_parameter_is_refused_in_one_line():
+    from dataclasses import dataclass, field
+
+    from quad_msgs_py.parameters import ConfigError, flatten, groups, leaf_fields, spec
+
+    @dataclass
+    class Gains:
+        k: float = spec(1.0, live=True)  # a gain
+
+    @dataclass
+    class Node:
+        gravity: float = spec(9.81)  # g
+        modes: dict = groups(lambda: {"gravity": Gains})
+
+    with pytest.raises(ConfigError, match="the parameter group 'gravity' .* has the name of a parameter"):
+        leaf_fields(Node)
+    with pytest.raises(ConfigError, match="the parameter group 'gravity'"):
+        flatten(Node())
+
+
+def test_a_law_that_extends_a_mode_reads_that_modes_parameters_and_params_needs_a_mode_of_its_own():
+    from quad_mrac.position_controllers.pid import PidPositionController
+    assert POSITION_CONTROLLERS.group_of(PidPositionController) == "pid"
+    assert POSITION_CONTROLLERS.group_of(type("Extended", (PidPositionController,), {})) == "pid"
+    orphan = type("Orphan", (PidPositionController,), {"Params": PidPositionController.Params})
+    with pytest.raises(TypeError, match="sets Params without a mode of its own"):
+        POSITION_CONTROLLERS.group_of(orphan)
+
+
+def test_a_trajectory_kind_with_a_live_parameter_is_refused_when_its_class_is_made():
+    from dataclasses import dataclass
+
+    from quad_msgs_py.parameters import spec
+    from quad_mrac.trajectory_template import Trajectory
+
+    @dataclass
+    class Live:
+        rate: float = spec(1.0, live=True)  # [1/s]
+
+    with pytest.raises(TypeError, match="a trajectory's parameters are fixed at start; 'rate' is marked live"):
+        type("LiveTrajectory", (Trajectory,), {"Params": Live, "build": lambda self: None})

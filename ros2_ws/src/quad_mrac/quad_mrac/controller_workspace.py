@@ -40,4 +40,4 @@ def retune(controller: Any, params: Any) -> None:
     fresh = type(controller)(params, controller.rates)
     for name in controller.tuned_fields:
         controller.ws[name][...] = fresh.ws[name]
-    controller.params = params
+    controller.params, controller.own = params, fresh.own

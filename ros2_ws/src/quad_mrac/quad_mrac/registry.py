@@ -62,7 +62,12 @@ class Registry(Generic[T]):
         """The parameter group ``cls`` reads: its own, or that of the nearest base class that declares
         one (a law that extends another shares its parameters); None if no class declares one."""
         owner = next((c for c in cls.__mro__ if c.__dict__.get("Params") is not None), None)
-        return None if owner is None else getattr(owner, self.key)
+        if owner is None:
+            return None
+        if self.key not in owner.__dict__:
+            raise TypeError(f"{owner.__module__}.{owner.__qualname__} sets Params without a {self.key} of its own: "
+                            f"its parameters would have no group")
+        return owner.__dict__[self.key]
 
     def __getitem__(self, name: str) -> type[T]:
         return self.classes()[name]

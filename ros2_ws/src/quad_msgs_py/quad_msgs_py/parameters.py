@@ -85,10 +85,18 @@ def _field_types(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
-def _groups_of(f: dataclasses.Field) -> Mapping[str, type] | None:
-    """{name: dataclass} of a :func:`groups` field, else None."""
+def _groups_of(cls: type, f: dataclasses.Field) -> Mapping[str, type] | None:
+    """{name: dataclass} of a :func:`groups` field of ``cls``, else None. ConfigError for a group
+    named like a field of ``cls``: their flat names would mix."""
     declared = f.metadata.get("groups")
-    return None if declared is None else declared()
+    if declared is None:
+        return None
+    groups_ = declared()
+    clash = sorted(set(groups_) & {g.name for g in fields(cls)})
+    if clash:
+        raise ConfigError(f"{cls.__name__}: the parameter group '{clash[0]}' (an implementation of that name "
+                          f"declares Params) has the name of a parameter of its own; rename the implementation")
+    return groups_
 
 
 def nested(cls: type, prefix: str = "") -> Iterator[tuple[str, dataclasses.Field, Any]]:
@@ -96,7 +104,7 @@ def nested(cls: type, prefix: str = "") -> Iterator[tuple[str, dataclasses.Field
     entry per group (name ``prefix + NAME``, type its dataclass)."""
     hints = _field_types(cls)
     for f in fields(cls):
-        declared = _groups_of(f)
+        declared = _groups_of(cls, f)
         if declared is None:
             yield prefix + f.name, f, hints[f.name]
             continue
@@ -111,6 +119,7 @@ def flatten(obj: Any, prefix: str = "") -> dict[str, Any]:
         value = getattr(obj, f.name)
         name = prefix + f.name
         if "groups" in f.metadata:
+            _groups_of(type(obj), f)
             for group, member in value.items():
                 out.update(flatten(member, prefix + group + "."))
         elif is_dataclass(value):
@@ -127,11 +136,7 @@ def leaf_fields(cls: type, prefix: str = "") -> dict[str, tuple[dataclasses.Fiel
     out: dict[str, tuple[dataclasses.Field, Any]] = {}
     for name, f, typ in nested(cls, prefix):
         if is_dataclass(typ):
-            inner = leaf_fields(typ, name + ".")
-            twice = sorted(set(inner) & set(out))
-            if twice:
-                raise ValueError(f"parameter '{twice[0]}' is declared twice (a group named like a field?)")
-            out.update(inner)
+            out.update(leaf_fields(typ, name + "."))
         else:
             out[name] = (f, typ)
     return out
@@ -168,17 +173,24 @@ def field_comments(cls: type) -> dict[str, str]:
     return {name: " ".join(parts) for name, parts in out.items()}
 
 
-def descriptions(cls: type, prefix: str = "") -> dict[str, str]:
-    """{dotted name: the field's comment, then its unit in brackets} for every flat parameter."""
-    comments = field_comments(cls)
+def comments(cls: type, prefix: str = "") -> dict[str, str]:
+    """{dotted name: the field's comment} for every flat parameter."""
+    texts = field_comments(cls)
     out: dict[str, str] = {}
     for name, f, typ in nested(cls, prefix):
         if is_dataclass(typ):
-            out.update(descriptions(typ, name + "."))
+            out.update(comments(typ, name + "."))
         else:
-            unit = f.metadata.get("unit")
-            out[name] = " ".join(p for p in (comments.get(f.name, ""), f"[{unit}]" if unit else "") if p)
+            out[name] = texts.get(f.name, "")
     return out
+
+
+def descriptions(cls: type, prefix: str = "") -> dict[str, str]:
+    """{dotted name: the field's comment, then its unit in brackets} for every flat parameter."""
+    leaves = leaf_fields(cls, prefix)
+    units = {name: f.metadata.get("unit") for name, (f, _) in leaves.items()}
+    return {name: " ".join(p for p in (text, f"[{units[name]}]" if units[name] else "") if p)
+            for name, text in comments(cls, prefix).items()}
 
 
 def allowed(f: dataclasses.Field, typ: Any) -> str:
@@ -304,6 +316,19 @@ def apply_changes(classes: typing.Sequence[type], current: typing.Sequence[Any],
         if not is_live(leaves[name]):
             raise ReadOnlyError(node, name, value)
     return changed
+
+
+def as_tree(obj: Any) -> dict[str, Any]:
+    """A parameter instance as nested {name: value}, by its ROS names: a nested dataclass is a
+    mapping, a :func:`groups` field one mapping per group, under the group's name."""
+    out: dict[str, Any] = {}
+    for f in fields(obj):
+        value = getattr(obj, f.name)
+        if "groups" in f.metadata:
+            out.update({group: as_tree(member) for group, member in value.items()})
+        else:
+            out[f.name] = as_tree(value) if is_dataclass(value) else value
+    return out
 
 
 def _override(base: T, values: Mapping[str, Any], node: str, prefix: str) -> T:

@@ -8,12 +8,11 @@ parameter dataclasses themselves. tests/test_param_docs.py fails when the page i
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import sys
 import typing
 
 from quad_run.paths import DOCS_DIR
-from quad_msgs_py.parameters import WILDCARD, ParameterSchedule, field_comments, is_live
+from quad_msgs_py.parameters import WILDCARD, ParameterSchedule, comments, flatten, is_live, leaf_fields
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.topics import ATTITUDE_CONTROLLER, POSITION_CONTROLLER, RECORDER
 from quad_run.run_config import CONTROL_NODES
@@ -35,23 +34,12 @@ def _allowed(meta: typing.Mapping) -> str:
     return (text + (f" (length {meta['length']})" if "length" in meta else "")).strip()
 
 
-def rows(obj: object, prefix: str = "") -> list[tuple[str, str, str, str, str, str]]:
+def rows(obj: object) -> list[tuple[str, str, str, str, str, str]]:
     """(dotted name, default, unit, allowed, live, comment) for every flat parameter of a parameter
     instance."""
-    comments = field_comments(type(obj))
-    out = []
-    for f in dataclasses.fields(obj):
-        value = getattr(obj, f.name)
-        if "groups" in f.metadata:  # a role's implementations' own parameters (quad_msgs_py.parameters.groups)
-            for group, member in value.items():
-                out.extend(rows(member, prefix + group + "."))
-        elif dataclasses.is_dataclass(value):
-            out.extend(rows(value, prefix + f.name + "."))
-        else:
-            shown = list(value) if isinstance(value, tuple) else value
-            out.append((prefix + f.name, repr(shown), f.metadata.get("unit", ""), _allowed(f.metadata),
-                        "live" if is_live(f) else "", comments.get(f.name, "")))
-    return out
+    values, texts = flatten(obj), comments(type(obj))
+    return [(name, repr(values[name]), f.metadata.get("unit", ""), _allowed(f.metadata), "live" if is_live(f) else "",
+             texts[name]) for name, (f, _) in leaf_fields(type(obj)).items()]
 
 
 def page() -> str:

@@ -11,14 +11,16 @@ import dataclasses
 import hashlib
 import json
 
+from quad_msgs_py.parameters import as_tree
 from quad_run.run_config import RunConfig
 
 
 def parameter_set(cfg: RunConfig) -> dict:
-    """{parameter set: {field: value}} of the closed loop: every node's dataclass (and whatever else
-    RunConfig holds besides the file name it came from), the scheduled changes if any (a flight
-    without them keeps the key it had before schedules existed)."""
-    out = {f.name: dataclasses.asdict(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
+    """{parameter set: {name: value}} of the closed loop: every node's parameters by their ROS names
+    (and whatever else RunConfig holds besides the file name it came from), the scheduled changes if
+    any (a flight without them keeps the key it had before schedules existed). The parameters of an
+    installed implementation count too: installing one with parameters of its own changes the keys."""
+    out = {f.name: as_tree(getattr(cfg, f.name)) for f in dataclasses.fields(cfg)
            if f.name not in ("source", "schedule")}
     if cfg.schedule:
         out["schedule"] = [dataclasses.asdict(change) for change in cfg.schedule]
