@@ -25,7 +25,9 @@ class SimClock:
         """Take over ``node``'s clock if it runs on sim time; returns whether it does."""
         if not node.get_parameter("use_sim_time").value:
             return False
-        for subscription in list(node.subscriptions):  # only the TimeSource's, before the node makes its own
+        # The TimeSource's reader, the node's only subscription yet. It never subscribes again:
+        # use_sim_time is read-only (quad_lockstep.ros_parameters refuses a change of it).
+        for subscription in list(node.subscriptions):
             if subscription.topic_name == CLOCK.name:
                 node.destroy_subscription(subscription)
         self.clocks.append(node.get_clock())

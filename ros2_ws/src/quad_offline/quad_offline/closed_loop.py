@@ -30,7 +30,7 @@ from quad_mrac.attitude_controllers import make_attitude_controller
 from quad_mrac.controller_workspace import DELTA, NORMS, OUT, THETA, X_REF, retune
 from quad_mrac.flatness import FlatnessConverter, convert_attitude
 from quad_offline.analysis.metrics import TimeSeries
-from quad_offline.recorded import RECORDED
+from quad_offline.recorded import SIGNALS
 from quad_mrac.motor_mixer import MotorMixer, motor_command
 from quad_mrac.position_controllers import make_position_controller
 from quad_run.run_config import RunConfig
@@ -53,7 +53,7 @@ _SIGNATURE = types.UniTuple(types.int64, 2)(
     _CONTROLLER, F64, LAYOUT,  # attitude controller kernel, workspace
     F64_2D, F64, F64, F64, F64,  # mixer inverse, coefficients, wrench, thrusts, speeds
     F64, F64, F64, F64, types.int64, types.int64, F64_2D, F64,  # plant (see Simulator)
-    F64, F64, types.UniTuple(F64_2D, len(RECORDED)))  # reference, attitude command, log
+    F64, F64, types.UniTuple(F64_2D, len(SIGNALS)))  # reference, attitude command, log
 
 
 @njit(_SIGNATURE, cache=True, nogil=True)
@@ -62,7 +62,7 @@ def lockstep(k0, k1, row0, decimation, dt, trajectory, traj_c, position, pos_buf
              sim_model, work, method, substeps, scratch, sim_out, ref, command, log):
     """Ticks k0 .. k1 - 1 (or until divergence); returns (next tick, plant_tick's cause).
 
-    log: 2-D views of the series in the order of quad_offline.recorded.RECORDED, one row per tick:
+    log: 2-D views of the series in the order of quad_offline.recorded.SIGNALS, one row per tick:
     tick k in row k - k0 + row0. This loop is where each signal's offline value comes from."""
     (l_t, l_state, l_ref, l_u, l_delta, l_xref, l_norms, l_cmd, l_speeds, l_thrusts, l_accel, l_mass,
      l_inertia, l_att_torque, l_att_xref, l_att_delta, l_theta, l_true, l_wind, l_dist) = log
@@ -150,7 +150,7 @@ class ClosedLoop:
         n = sim.n_ticks
         rows = n if into is None else min(n, chunk)
         series = TimeSeries.allocate(rows, pos.ws["theta"].size)
-        log = tuple(getattr(series, signal.name).reshape(rows, -1) for signal in RECORDED)
+        log = tuple(getattr(series, signal.name).reshape(rows, -1) for signal in SIGNALS)
         ref, command = np.zeros(S.REF_SIZE), np.zeros(S.ATT_SIZE)
         args = (self.cfg.decimation, sim.tick_dt, traj.kernel, traj.coefficients,
                 pos.kernel, pos.ws.buf, pos.ws.layout, self.converter.coefficients,

@@ -1,7 +1,7 @@
 """What a run records, declared once per signal (ours): the fields of its TimeSeries and which
 topic of a bag holds each one.
 
-quad_offline.analysis.metrics.TimeSeries has one field per entry of :data:`RECORDED`, in its order;
+quad_offline.analysis.metrics.TimeSeries has one field per entry of :data:`SIGNALS`, in its order;
 quad_offline.analysis.bag_series reads every entry from its topic's decoded rows, and the offline
 loop (quad_offline.closed_loop.lockstep) takes the log in this order and writes each signal's line.
 A new recorded signal is one entry here and its line in that loop (and, if it is new data, the
@@ -24,10 +24,10 @@ class Signal:
     doc: str  # what it is, in what unit
     topic: Topic | None  # the topic whose decoded rows hold it (None: the tick's time)
     columns: slice | str | None = None  # of those rows: all (None), a slice, or a field of the topic's layout
-    undisturbed: str | None = None  # a scenario truth: what it holds in an undisturbed run ("state", "zeros")
+    undisturbed: str | None = None  # a scenario truth: in an undisturbed run a copy of this signal, or "zeros"
 
 
-RECORDED = (
+SIGNALS = (
     Signal("t", 0, "t_k [s]", None),
     Signal("state", S.SIZE, "measured state (odometry) at t_k", ODOM),
     Signal("reference", S.REF_SIZE, "trajectory generator output in force at t_k (sampled on position ticks)",
@@ -52,5 +52,7 @@ RECORDED = (
     Signal("disturbance", 6, "force, torque the scenario adds, body [N, N m] (quad_sim.simulator)", DISTURBANCE,
            undisturbed="zeros"),
 )
-SCENARIO_FIELDS = {s.name: s.width for s in RECORDED if s.undisturbed}
+SCENARIO_FIELDS = {s.name: s.width for s in SIGNALS if s.undisturbed}
 """The scenario truth: field -> width (what a disturbed run adds; undisturbed, it is derived)."""
+UNDISTURBED = {s.name: s.undisturbed for s in SIGNALS if s.undisturbed}
+"""The scenario truth: field -> what it holds in an undisturbed run (a signal's name, or "zeros")."""

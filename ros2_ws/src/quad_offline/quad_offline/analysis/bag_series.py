@@ -29,17 +29,17 @@ from quad_msgs_py.topics import (ACCEL_CMD, ACCEL_TRUE, ATTITUDE_CMD, ATTITUDE_T
                                  DISTURBANCE, MOTOR_CMD, MRAC_TELEMETRY, ODOM, ODOM_TRUE, PARAMETER_EVENTS, REFERENCE,
                                  SIM_PARAMS, WIND, EVERY_POSITION_TICK, EVERY_TICK, Topic)
 from quad_offline.analysis.metrics import TimeSeries, run_metrics
-from quad_offline.recorded import RECORDED
+from quad_offline.recorded import SIGNALS
 from quad_run.run_config import RunConfig
 from quad_bag.reader import BagError, BagReader
 
-SERIES_TOPICS = tuple(dict.fromkeys(s.topic for s in RECORDED if s.topic is not None and not s.undisturbed))
+SERIES_TOPICS = tuple(dict.fromkeys(s.topic for s in SIGNALS if s.topic is not None and not s.undisturbed))
 """The topics a TimeSeries needs (quad_offline.recorded; a bag without one of them cannot be analysed)."""
 PER_TICK = tuple(t for t in SERIES_TOPICS if t.cadence == EVERY_TICK)  # one message every tick
 PER_POSITION_TICK = tuple(t for t in SERIES_TOPICS if t.cadence == EVERY_POSITION_TICK)  # every decimation ticks
 TELEMETRY = (DELTA_HAT, MRAC_TELEMETRY, ATTITUDE_TELEMETRY)
 """Topics a node of one's own (launch.py --external) may leave without a message: zeros in the series."""
-SCENARIO_TOPICS = tuple(s.topic for s in RECORDED if s.undisturbed)
+SCENARIO_TOPICS = tuple(s.topic for s in SIGNALS if s.undisturbed)
 """Per tick when the scenario disturbs the plant; without them the true state is the measured one
 and wind and disturbance are zero (the simulator publishes them only then)."""
 LAUNCHER_PARAMS = "params.yaml"  # written by scripts/launch.py next to the bag directory
@@ -176,7 +176,7 @@ def stream_series(bag: Path | BagReader, run: RunConfig, into) -> int:
         if ready > done and SIM_PARAMS.name in pending:
             into(_piece(pending, done, ready, dt, theta_size, columns, scenario))
             done = ready
-    n = complete_ticks({name: pending[name].end if name in pending else 0 for name in limiting},
+    n = complete_ticks({name: pending[name].end if name in pending else 0 for name in ends},
                        SIM_PARAMS.name in pending)
     if n > done:
         into(_piece(pending, done, n, dt, theta_size, columns, scenario))
@@ -186,11 +186,11 @@ def stream_series(bag: Path | BagReader, run: RunConfig, into) -> int:
 def _piece(pending: dict[str, PendingTopic], start: int, stop: int, dt: float, theta_size: int,
            columns: dict[str, dict[str, slice]], scenario: list[str]) -> TimeSeries:
     """Ticks start .. stop - 1 of the series from the topics' pending messages: every signal of
-    quad_offline.recorded.RECORDED from its topic's rows (``columns``: the named fields of a topic's
+    quad_offline.recorded.SIGNALS from its topic's rows (``columns``: the named fields of a topic's
     rows); a topic without messages leaves zeros, a scenario topic the signal's undisturbed value."""
     piece = TimeSeries.allocate(stop - start, theta_size)
     rows: dict[str, np.ndarray] = {}
-    for signal in RECORDED:
+    for signal in SIGNALS:
         out = getattr(piece, signal.name)
         topic = signal.topic
         if topic is None:  # the tick's time

@@ -17,7 +17,7 @@ import numpy as np
 
 from quad_msgs_py import state as S
 from quad_mrac.position_controller_template import POSITION_CONTROLLERS
-from quad_offline.recorded import RECORDED, SCENARIO_FIELDS
+from quad_offline.recorded import SCENARIO_FIELDS, SIGNALS, UNDISTURBED
 
 if TYPE_CHECKING:
     from quad_run.run_config import RunConfig
@@ -27,13 +27,13 @@ Z_WINDOWS = {"z_err_30_35": (30.0, 35.0), "z_err_60_65": (60.0, 65.0)}  # before
 
 
 class _Series:
-    """The methods of :data:`TimeSeries` (its fields: quad_offline.recorded.RECORDED)."""
+    """The methods of :data:`TimeSeries` (its fields: quad_offline.recorded.SIGNALS)."""
 
     @classmethod
     def allocate(cls, n: int, theta_size: int) -> "TimeSeries":
         """Zero-filled series for n ticks (``theta_size`` columns of theta)."""
         return cls(**{s.name: np.zeros(n) if s.width == 0 else np.zeros((n, theta_size if s.width is None else s.width))
-                      for s in RECORDED})
+                      for s in SIGNALS})
 
     def truncated(self, n: int) -> "TimeSeries":
         """The first n ticks."""
@@ -53,8 +53,9 @@ class _Series:
 
     def undisturbed(self, name: str) -> np.ndarray:
         """What the scenario truth field ``name`` (SCENARIO_FIELDS) holds when the scenario does not
-        disturb the plant: the measured state, no wind, no disturbance."""
-        return self.state.copy() if name == "state_true" else np.zeros((len(self.t), SCENARIO_FIELDS[name]))
+        disturb the plant (quad_offline.recorded.UNDISTURBED): the measured state, no wind, no disturbance."""
+        like = UNDISTURBED[name]
+        return np.zeros((len(self.t), SCENARIO_FIELDS[name])) if like == "zeros" else getattr(self, like).copy()
 
     @property
     def disturbed(self) -> bool:
@@ -84,11 +85,11 @@ class _Series:
         return self.accel_true - self.u
 
 
-TimeSeries = make_dataclass("TimeSeries", [(s.name, np.ndarray, field(metadata={"doc": s.doc})) for s in RECORDED],
+TimeSeries = make_dataclass("TimeSeries", [(s.name, np.ndarray, field(metadata={"doc": s.doc})) for s in SIGNALS],
                             bases=(_Series,))
 TimeSeries.__module__ = __name__  # pickled by reference, as a class written here would be
 TimeSeries.__doc__ = ("One row per lockstep tick k (t_k = k / attitude_rate); the signals of that tick, one field "
-                      "per entry of quad_offline.recorded.RECORDED (its doc: the field's metadata).")
+                      "per entry of quad_offline.recorded.SIGNALS (its doc: the field's metadata).")
 
 
 WINDOW_GIVEN, WINDOW_ARTICLE, WINDOW_WHOLE = "given", "article", "whole flight"  # metrics' window_origin
