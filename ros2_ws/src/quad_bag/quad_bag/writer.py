@@ -35,7 +35,7 @@ import yaml
 import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
-from mcap.records import (Channel, Chunk, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex,
+from mcap.records import (Channel, ChunkIndex, DataEnd, Footer, Header, Metadata, MetadataIndex,
                           Schema, Statistics, SummaryOffset)
 
 from quad_bag.reader import MAGIC, BagError, BagReader
@@ -52,6 +52,11 @@ _pack_message_header = struct.Struct("<BQHIQQ").pack  # opcode, record length, c
 _OP_MESSAGE = int(Opcode.MESSAGE)
 _MESSAGE_FIXED = 2 + 4 + 8 + 8
 _INDEX_HEADER = struct.Struct("<BQHI")  # opcode, record length, channel, byte length of entries
+# A Chunk record up to its records (mcap.records.Chunk.write's layout): opcode, record length,
+# message start and end time, uncompressed size and CRC, then the compression's name and the records'
+# byte length around the name.
+_CHUNK_HEAD = struct.Struct("<BQQQQII")
+_CHUNK_FIXED = 8 + 8 + 8 + 4 + 4 + 8
 _PLAIN = re.compile(r"[A-Za-z0-9_./\-]+")
 
 
@@ -157,7 +162,11 @@ class BagWriter:
         self._channels: list[Channel] = []
         self._counts = [0]  # per channel id (index 0 unused)
         self._index: list[list[int]] = [[]]  # per channel id: flat (log_time, offset) of the chunk
-        self._chunk = bytearray()
+        # The chunk being filled: its first _fill bytes, in a buffer kept from chunk to chunk. Each
+        # chunk in new memory of its own costs the fresh pages' faults: in a composed run they were
+        # half of the process's page faults and a tenth of its time.
+        self._chunk = bytearray(chunk_size)
+        self._fill = 0
         self._chunk_indexes: list[ChunkIndex] = []
         self._metadata_indexes: list[MetadataIndex] = []
         self._start = self._end = 0
@@ -209,55 +218,65 @@ class BagWriter:
             channel_id = self._channel_of[topic]
         except KeyError:
             raise BagError(f"topic {topic} was not added to bag {self.path}") from None
-        chunk = self._chunk
+        chunk, at = self._chunk, self._fill
         index = self._index[channel_id]
         index.append(log_time_ns)
-        index.append(len(chunk))
-        chunk += _pack_message_header(_OP_MESSAGE, _MESSAGE_FIXED + len(data), channel_id, 0,
-                                      log_time_ns, publish_time_ns)
-        chunk += data
+        index.append(at)
+        header = _pack_message_header(_OP_MESSAGE, _MESSAGE_FIXED + len(data), channel_id, 0, log_time_ns,
+                                      publish_time_ns)
+        end = at + len(header) + len(data)
+        if end > len(chunk):  # a message larger than the room left: the buffer grows for good
+            chunk.extend(bytes(end - len(chunk)))
+        chunk[at:at + len(header)] = header
+        chunk[at + len(header):end] = data
+        self._fill = end
         self._counts[channel_id] += 1
-        if len(chunk) >= self.chunk_size:
+        if end >= self.chunk_size:
             self.flush()
 
     def flush(self) -> None:
         """Write the chunk being filled (if any) to the file now."""
-        if not self._chunk:
+        if not self._fill:
             return
-        data = bytes(self._chunk)
-        times = [t for entries in self._index for t in entries[::2]]
-        start, end = min(times), max(times)
-        compression = "zstd" if self._compressor else ""
-        compressed = self._compressor.compress(data) if self._compressor else data
-        chunk = _record(Chunk(compression=compression, data=compressed,
-                              message_start_time=start, message_end_time=end,
-                              uncompressed_crc=zlib.crc32(data), uncompressed_size=len(data)))
-        chunk_offset = self._pos
-        index_offset = chunk_offset + len(chunk)
-        offsets: dict[int, int] = {}
-        parts = [chunk]
-        at = index_offset
-        for channel_id, entries in enumerate(self._index):
-            if not entries:
-                continue
-            packed = array.array("Q", entries)
-            if sys.byteorder != "little":
-                packed.byteswap()
-            record = _INDEX_HEADER.pack(Opcode.MESSAGE_INDEX, 2 + 4 + 8 * len(entries), channel_id,
-                                        8 * len(entries)) + packed.tobytes()
-            offsets[channel_id] = at
-            at += len(record)
-            parts.append(record)
-            entries.clear()
-        self._emit(b"".join(parts))
-        self._chunk_indexes.append(ChunkIndex(
-            message_start_time=start, message_end_time=end,
-            chunk_start_offset=chunk_offset, chunk_length=len(chunk), message_index_offsets=offsets,
-            message_index_length=at - index_offset, compression=compression,
-            compressed_size=len(compressed), uncompressed_size=len(data)))
-        self._start = start if len(self._chunk_indexes) == 1 else min(self._start, start)
-        self._end = max(self._end, end)
-        self._chunk.clear()
+        data = memoryview(self._chunk)[:self._fill]
+        try:
+            times = [t for entries in self._index for t in entries[::2]]
+            start, end = min(times), max(times)
+            compression = "zstd" if self._compressor else ""
+            compressed = self._compressor.compress(data) if self._compressor else data
+            name = compression.encode()
+            head = _CHUNK_HEAD.pack(Opcode.CHUNK, _CHUNK_FIXED + len(name) + len(compressed), start, end, len(data),
+                                    zlib.crc32(data), len(name)) + name + struct.pack("<Q", len(compressed))
+            chunk_offset = self._pos
+            chunk_length = len(head) + len(compressed)
+            index_offset = chunk_offset + chunk_length
+            offsets: dict[int, int] = {}
+            parts = [head, compressed]
+            at = index_offset
+            for channel_id, entries in enumerate(self._index):
+                if not entries:
+                    continue
+                packed = array.array("Q", entries)
+                if sys.byteorder != "little":
+                    packed.byteswap()
+                record = _INDEX_HEADER.pack(Opcode.MESSAGE_INDEX, 2 + 4 + 8 * len(entries), channel_id,
+                                            8 * len(entries)) + packed.tobytes()
+                offsets[channel_id] = at
+                at += len(record)
+                parts.append(record)
+                entries.clear()
+            for part in parts:
+                self._emit(part)
+            self._chunk_indexes.append(ChunkIndex(
+                message_start_time=start, message_end_time=end,
+                chunk_start_offset=chunk_offset, chunk_length=chunk_length, message_index_offsets=offsets,
+                message_index_length=at - index_offset, compression=compression,
+                compressed_size=len(compressed), uncompressed_size=len(data)))
+            self._start = start if len(self._chunk_indexes) == 1 else min(self._start, start)
+            self._end = max(self._end, end)
+        finally:
+            data.release()  # the buffer may grow again
+        self._fill = 0
 
     @property
     def counts(self) -> dict[str, int]:
