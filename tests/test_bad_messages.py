@@ -312,7 +312,9 @@ for i in range(int(sys.argv[1])):
     foreign.publish(enc.encode((10**9 + i) * 1_000_000, r))
 assert genuine.wait_for_all_acked(Duration(seconds=600)) and foreign.wait_for_all_acked(Duration(seconds=600))
 print("acked", flush=True)
-sys.stdin.read()
+sys.stdin.read()  # until the test closes it: then an orderly end, which removes FastDDS's shared memory
+node.destroy_node()
+rclpy.shutdown()
 """
 
 
@@ -333,8 +335,12 @@ def test_a_strangers_flood_beyond_the_history_depth_never_pushes_a_genuine_input
         g.spin_until(lambda: g.got[ACCEL_CMD.name])
         assert codecs.stamp_of(g.got[ACCEL_CMD.name][0]) == 0 and node.rejected > 0
     finally:
-        flooder.kill()
-        flooder.wait()
+        flooder.stdin.close()
+        try:
+            flooder.wait(timeout=600)  # a hang guard only
+        except subprocess.TimeoutExpired:
+            flooder.kill()
+            flooder.wait()
         g.close()
 
 
