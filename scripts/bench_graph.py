@@ -2,7 +2,7 @@
 """Speed of the node graph against the floor of its message path (a benchmark, not a test).
 
 For each layout (composed: one process; processes: one per node) and each loop-rate pair, in one
-sitting: the bare ring (quad_launcher.bare_ring: the same hops and messages, no work; composed:
+sitting: the bare ring (quad_launcher.nodes.bare_ring: the same hops and messages, no work; composed:
 with in-process delivery, as the composed graph), the graph on the article's scenario
 (scripts/launch.py, config/paper_T10.yaml, 65 s), the ring again, and for the composed layout the
 ring with every hop on DDS (its floor before in-process delivery);
@@ -30,7 +30,7 @@ from quad_launcher.graph import RECORDER_MODULE, child_environment
 from quad_launcher.supervisor import Child, stop_all
 from quad_run.paths import ROOT  # the tree whose packages run: scripts/dev/bench_against.py
 
-RING = ["-m", "quad_launcher.bare_ring"]
+RING = ["-m", "quad_launcher.nodes.bare_ring"]
 RATES = ((1000.0, 1000.0), (1000.0, 200.0))  # (attitude, position) [Hz]
 DDS_VARIANTS = {  # name: environment of the ring's processes
     "default (SHM + UDPv4, synchronous publication)": {},

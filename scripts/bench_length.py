@@ -40,7 +40,7 @@ def role(process: psutil.Process, root: psutil.Process, layout: str) -> str | No
     """What a process of the run's tree is: the offline runner, the launcher, the composed graph."""
     if process.pid == root.pid:
         return "runner" if layout == "offline" else "launcher"
-    return "graph" if "quad_launcher.composed" in " ".join(process.cmdline()) else None
+    return "graph" if "quad_launcher.nodes.composed" in " ".join(process.cmdline()) else None
 
 
 def measure(layout: str, duration: float, tmp: Path) -> dict:

@@ -154,7 +154,7 @@ def test_four_runs_at_once_each_give_the_result_of_the_run_alone(alone, tmp_path
         while not envs and runs[1].proc.poll() is None:
             for child in runs[1].note_children():
                 try:  # a child just forked still has the launcher's environment until its exec
-                    if "quad_launcher.composed" in child.cmdline():
+                    if "quad_launcher.nodes.composed" in child.cmdline():
                         envs.append(child.environ())
                 except psutil.Error:  # a child that is ending (a zombie until the launcher reaps it)
                     pass

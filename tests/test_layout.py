@@ -55,7 +55,7 @@ def test_the_layout_check_sees_a_forbidden_import(tmp_path):
     assert imported_packages(bad) == {"quad_sim", "quad_bag"}
 
 
-@pytest.mark.parametrize("package", ("quad_msgs_py", "quad_sim", "quad_mrac", "quad_bag"))
+@pytest.mark.parametrize("package", [p for p in PRODUCT if p != "quad_lockstep"])  # the runtime is rclpy
 def test_core_modules_import_no_rclpy_outside_node_shells(package):
     shells = {"nodes"}
     offenders = [str(f.relative_to(SRC)) for f in (SRC / package / package).rglob("*.py")

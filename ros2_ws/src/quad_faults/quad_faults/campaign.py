@@ -161,7 +161,7 @@ def soak(out: Path, duration: float, layout: str, sample_period: float = 10.0) -
         for p in run.note_children():
             try:
                 cmd = " ".join(p.cmdline())
-                name = "graph" if "quad_launcher.composed" in cmd else (re.search(r"__node:=(\w+)", cmd) or [None, None])[1]
+                name = "graph" if "quad_launcher.nodes.composed" in cmd else (re.search(r"__node:=(\w+)", cmd) or [None, None])[1]
                 if name:
                     row[name] = p.memory_info().rss
             except psutil.Error:

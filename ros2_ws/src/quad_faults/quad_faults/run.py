@@ -91,7 +91,7 @@ class Run:
 
     def child(self, node: str) -> psutil.Process:
         """The process of ``node`` (process layout; the composed graph for ``graph``)."""
-        needle = "quad_launcher.composed" if node == "graph" else f"__node:={node}"
+        needle = "quad_launcher.nodes.composed" if node == "graph" else f"__node:={node}"
         for p in self.note_children():
             try:
                 if needle in " ".join(p.cmdline()):

@@ -196,7 +196,7 @@ def node_command(name: str, params_file: Path, namespace: str = "") -> list[str]
 
 def composed_command(params_file: Path, with_recorder: bool, namespace: str = "",
                      externals: Iterable[str] = ()) -> list[str]:
-    """The composed process (quad_launcher.composed): every node but ``externals``."""
-    return [*early_signals.command("quad_launcher.composed"), *(["--recorder"] if with_recorder else []),
+    """The composed process (quad_launcher.nodes.composed): every node but ``externals``."""
+    return [*early_signals.command("quad_launcher.nodes.composed"), *(["--recorder"] if with_recorder else []),
             *[f"--external={name}" for name in externals], *ros_args(params_file, namespace=namespace)]
 

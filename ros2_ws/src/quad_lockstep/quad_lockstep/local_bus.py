@@ -2,7 +2,7 @@
 
 rclpy has no intra-process path: in one process every message of the graph went through DDS and
 rclpy's hand-over to a Python callback, about 12 us a delivery (docs/performance.md). With a
-LocalBus installed (quad_launcher.composed does it before it creates the nodes), a topic whose
+LocalBus installed (quad_launcher.nodes.composed does it before it creates the nodes), a topic whose
 contract publisher (quad_msgs_py.topics) is one of the process's nodes is delivered in-process: the
 publisher hands its serialized bytes to the callbacks of the process's subscriptions of the topic,
 in publication order, on the executor's thread (quad_lockstep.runner drains the bus). The

@@ -6,7 +6,7 @@ layout; the graph's messages go from node to node in-process (quad_lockstep.loca
 on DDS only to subscriptions outside the process (an external node's included). Exit code: the
 simulator's (0 done, 1 diverged, 3 aborted), 2 for an invalid parameter.
 
-    .venv/bin/python -m quad_launcher.composed [--recorder] [--external=NAME ...] --ros-args --params-file FILE -p use_sim_time:=true
+    .venv/bin/python -m quad_launcher.nodes.composed [--recorder] [--external=NAME ...] --ros-args --params-file FILE -p use_sim_time:=true
 """
 from __future__ import annotations
 
