@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 from conftest import CONFIG, ROOT
+from quad_run.run_config import load_run_config
 
 DOC = ROOT / "docs" / "extending.md"
-G = 9.81
+RUN = load_run_config(CONFIG)  # the flights' config: its gravity, nominal mass, take-off, yaw
 STEADY_FROM = 8.0  # [s]: three seconds after the take-off of paper_T10.yaml, the PD's transient is over
 
 
@@ -70,11 +71,13 @@ def test_the_page_holds_four_files_and_their_registration():
 def test_the_numpy_and_the_compiled_pd_are_one_law_and_sag_by_the_mass_the_controller_does_not_know(team, tmp_path):
     """u_z = g + kp e_z must carry the true mass m with the nominal m_bar's thrust (m_bar u_z = m g):
     the PD, without an integrator, settles e_z = -g (m / m_bar - 1) / kp below the reference."""
-    numpy_run = fly(team, tmp_path / "numpy", "position_controller.mode=numpy_pd")
-    compiled = fly(team, tmp_path / "compiled", "position_controller.mode=compiled_pd")
+    kp = 25.0
+    numpy_run = fly(team, tmp_path / "numpy", "position_controller.mode=numpy_pd", f"position_controller.numpy_pd.kp={kp}")
+    compiled = fly(team, tmp_path / "compiled", "position_controller.mode=compiled_pd",
+                   f"position_controller.compiled_pd.kp={kp}")
     assert np.array_equal(numpy_run["u"], compiled["u"]) and np.array_equal(numpy_run["state"], compiled["state"])
-    m, m_bar = compiled["mass"][-1], 0.0315  # paper_T10.yaml's true mass and its nominal_mass
-    assert sag(compiled, STEADY_FROM) == pytest.approx(-G * (m / m_bar - 1.0) / 25.0, rel=0.01)
+    g, m, m_bar = RUN.position_controller.gravity, compiled["mass"][-1], RUN.position_controller.nominal_mass
+    assert sag(compiled, STEADY_FROM) == pytest.approx(-g * (m / m_bar - 1.0) / kp, rel=0.01)
 
 
 def test_a_modes_own_gain_changes_live_and_a_bad_one_is_refused_in_one_line(team, tmp_path):
@@ -92,11 +95,15 @@ def test_a_modes_own_gain_changes_live_and_a_bad_one_is_refused_in_one_line(team
 
 
 def test_the_helix_is_the_pages_formula_and_the_pd_attitude_holds_its_angles(team, tmp_path):
+    radius, period, climb = 1.0, 4.0, 0.2
     run = fly(team, tmp_path / "helix", "position_controller.mode=compiled_pd", "attitude_controller.mode=pd_attitude",
-              "trajectory_generator.kind=helix", "trajectory_generator.helix.climb_rate=0.2")
-    quarter = int(np.searchsorted(run["t"], 5.0 + 1.0))  # takeoff_time + period / 4
-    w = 2.0 * np.pi / 4.0
-    expected = [0.0, 1.0, 1.1 + 0.2, np.pi / 4.0, -w, 0.0, 0.2, 0.0, -w * w, 0.0]
+              "trajectory_generator.kind=helix", f"trajectory_generator.helix.radius={radius}",
+              f"trajectory_generator.helix.period={period}", f"trajectory_generator.helix.climb_rate={climb}")
+    traj = RUN.trajectory_generator
+    quarter = int(np.searchsorted(run["t"], traj.takeoff_time + period / 4))  # a quarter turn after the take-off
+    w, (x_c, y_c) = 2.0 * np.pi / period, traj.centre
+    expected = [x_c, y_c + radius, traj.takeoff_height + climb * period / 4, traj.yaw,
+                -radius * w, 0.0, climb, 0.0, -radius * w * w, 0.0]
     np.testing.assert_allclose(run["reference"][quarter], expected, atol=1e-12)
     after = run["t"] > 6.0
     assert np.abs(run["state"][after, 3:5] - run["attitude_cmd"][after, 0:2]).max() < 0.05  # roll, pitch [rad]

@@ -319,16 +319,16 @@ def apply_changes(classes: typing.Sequence[type], current: typing.Sequence[Any],
 
 
 def as_tree(obj: Any) -> dict[str, Any]:
-    """A parameter instance as nested {name: value}, by its ROS names: a nested dataclass is a
-    mapping, a :func:`groups` field one mapping per group, under the group's name."""
-    out: dict[str, Any] = {}
-    for f in fields(obj):
-        value = getattr(obj, f.name)
-        if "groups" in f.metadata:
-            out.update({group: as_tree(member) for group, member in value.items()})
-        else:
-            out[f.name] = as_tree(value) if is_dataclass(value) else value
-    return out
+    """A parameter instance as the nested mapping of its flat ROS names (:func:`flatten`), as a
+    params file's ``ros__parameters`` holds it."""
+    tree: dict[str, Any] = {}
+    for dotted, value in flatten(obj).items():
+        *parents, leaf = dotted.split(".")
+        node = tree
+        for key in parents:
+            node = node.setdefault(key, {})
+        node[leaf] = value
+    return tree
 
 
 def _override(base: T, values: Mapping[str, Any], node: str, prefix: str) -> T:

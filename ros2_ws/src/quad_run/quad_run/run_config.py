@@ -11,8 +11,8 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Iterable, Sequence
 
-from quad_msgs_py.parameters import (WILDCARD, ConfigError, ScheduledChange, apply_changes, config_paths, flatten,
-                                     load_params_file, node_instances, parse_entry)
+from quad_msgs_py.parameters import (WILDCARD, ConfigError, ScheduledChange, apply_changes, as_tree, config_paths,
+                                     flatten, load_params_file, node_instances, parse_entry)
 from quad_msgs_py.rates import LockstepRates
 from quad_mrac.attitude_controller_template import AttitudeControllerParams
 from quad_mrac.flatness import FlatnessParams
@@ -131,13 +131,7 @@ def params_tree(cfg: RunConfig) -> dict[str, dict[str, Any]]:
     :func:`load_run_config` reads back to ``cfg``."""
     tree: dict[str, dict[str, Any]] = {}
     for name, params in ((WILDCARD, cfg.rates), *((n, getattr(cfg, n)) for n in CONTROL_NODES)):
-        body: dict[str, Any] = {}
-        for dotted, value in flatten(params).items():
-            *parents, leaf = dotted.split(".")
-            node = body
-            for key in parents:
-                node = node.setdefault(key, {})
-            node[leaf] = list(value) if isinstance(value, tuple) else value
+        body = as_tree(params)
         entries = [change.entry() for change in cfg.schedule if change.node == name]
         if entries:
             body["set_at"] = entries
