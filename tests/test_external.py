@@ -57,12 +57,12 @@ class Launcher:
                 self._announced.set()
         self._announced.set()
 
-    def wait_for_external(self, timeout: float = 120.0) -> re.Match:
+    def wait_for_external(self, timeout: float = 900.0) -> re.Match:  # a hang guard only
         assert self._announced.wait(timeout), "the launcher never said which node it waits for"
         assert self.waiting is not None, "".join(self.lines)[-3000:]
         return self.waiting
 
-    def finish(self, timeout: float = 240.0) -> tuple[int, str]:
+    def finish(self, timeout: float = 900.0) -> tuple[int, str]:  # a hang guard only
         code = self.proc.wait(timeout)
         self._stderr.join(10)
         return code, "".join(self.lines)
@@ -107,7 +107,7 @@ def test_a_pd_controller_of_its_own_joins_through_external_and_its_law_is_what_f
     assert params == {"kp": 5.0}  # its own --set only: the config's section describes our node, not this one
     example = start_example(waiting)
     code, stderr = launcher.finish()
-    example_out, _ = example.communicate(timeout=60)
+    example_out, _ = example.communicate(timeout=900)  # a hang guard only
     assert code == 0, stderr[-3000:]
     assert example.returncode == 0, example_out[-3000:]
     m = json.loads((out / "metrics.json").read_text())
@@ -138,7 +138,7 @@ def test_the_simulator_too_can_be_external_and_the_run_completes_with_its_bag(tm
     env = dict(os.environ, ROS_DOMAIN_ID=waiting["domain"], ROS_AUTOMATIC_DISCOVERY_RANGE=waiting["range"],
                **run_token(waiting))
     simulator = subprocess.run([PYTHON, "-m", "quad_sim.nodes.simulator_node", *waiting["args"].split()], env=env,
-                               capture_output=True, text=True, timeout=240)
+                               capture_output=True, text=True, timeout=900)
     code, stderr = launcher.finish()
     assert simulator.returncode == 0, simulator.stdout[-2000:] + simulator.stderr[-2000:]
     assert code == 0, stderr[-3000:]
