@@ -5,6 +5,7 @@ Test files import the constants (``from conftest import CONFIG, PYTHON, ROOT``) 
 fixtures. Every rclpy graph the tests start in this process stays on this machine
 (ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST, as the launcher sets it for its runs).
 """
+import json
 import os
 import signal
 import subprocess
@@ -26,7 +27,33 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
-__all__ = ["CONFIG", "PYTHON", "ROOT", "in_namespace"]
+__all__ = ["CONFIG", "PYTHON", "ROOT", "flown_against_offline", "in_namespace", "refusal"]
+
+
+def refusal(out, *args: str) -> tuple[int, list[str]]:
+    """The exit code and stderr lines of scripts/simulate.py on paper_T10.yaml with ``args``, writing
+    under ``out``: what a run refused before it flies says."""
+    done = subprocess.run([PYTHON, str(ROOT / "scripts" / "simulate.py"), "--config", str(CONFIG), *args, "--quiet",
+                           "--out", str(out)], capture_output=True, text=True, timeout=600, cwd=ROOT)
+    return done.returncode, done.stderr.strip().splitlines()
+
+
+def flown_against_offline(out, preset: str, sets, change: str, layout: str) -> dict:
+    """scripts/launch.py on paper_T10.yaml and config/scenarios/``preset``.yaml with ``sets``
+    (NODE.PARAM=VALUE), the live ``change`` at 0.2 s, 0.4 s in ``layout`` (composed | processes)
+    with --check-offline, into ``out``: its metrics.json, once the run is done, every signal is bit
+    for bit the offline runner's and the change is on record."""
+    files = [CONFIG, ROOT / "config" / "scenarios" / f"{preset}.yaml"]
+    cmd = [PYTHON, str(ROOT / "scripts" / "launch.py"), *(a for f in files for a in ("--config", str(f))),
+           *(a for s in sets for a in ("--set", s)), "--set-at", "0.2", change, "--duration", "0.4", "--check-offline",
+           "--out", str(out), *(["--composed"] if layout == "composed" else [])]
+    res = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=ROOT)  # a hang guard only
+    assert res.returncode == 0, res.stderr[-3000:]
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["status"] == "done"
+    assert set(m["offline_difference"].values()) == {0.0}, m["offline_difference"]  # every signal, bit for bit
+    assert m["parameter_changes"] == [f"0.2 {change}"]
+    return m
 
 
 def pytest_configure(config: pytest.Config) -> None:

@@ -16,7 +16,7 @@ import psutil
 import pytest
 
 from quad_bag.reader import BagReader
-from quad_msgs_py.topics import DIAGNOSTICS, DISTURBANCE, GRAPH_TOPICS, ODOM_TRUE, WIND
+from quad_msgs_py.topics import DIAGNOSTICS, DISTURBANCE, GRAPH_TOPICS, IMU, ODOM_TRUE, ROTOR_SPEEDS, WIND
 from quad_launcher.domain import LOCK_DIR, DomainLease
 from quad_launcher.shm import PREFIX, SHM_DIR, ShmLedger
 from quad_faults.campaign import NODES, run_fault
@@ -121,9 +121,10 @@ def alone(tmp_path_factory):
 def test_two_runs_give_identical_bags_in_both_layouts_and_the_offline_runners_numbers(alone):
     bags = {key: bag_messages(run.out / "bag") for key, run in alone.items()}
     first = bags["composed", 0]
-    # every topic but /diagnostics and the scenario truth (the simulator publishes it only in a disturbed run)
+    # every topic but /diagnostics, the scenario truth (the simulator publishes it only in a disturbed
+    # run) and the inertial sensors (only with simulator.imu.publish)
     assert len(first["/quad/odom"]) == 1000 and set(first) == {
-        t.name for t in GRAPH_TOPICS if t not in (DIAGNOSTICS, ODOM_TRUE, WIND, DISTURBANCE)}
+        t.name for t in GRAPH_TOPICS if t not in (DIAGNOSTICS, ODOM_TRUE, WIND, DISTURBANCE, IMU, ROTOR_SPEEDS)}
     for key, messages in bags.items():
         assert bag_differences(messages, first) == [], key
     log_times = {key: {t: [m.log_time for m in BagReader(run.out / "bag").messages([t])] for t in first}

@@ -29,7 +29,7 @@ pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quic
 
 LAUNCH = [PYTHON, str(ROOT / "scripts" / "launch.py")]
 
-ALLOWED_MODES = "baseline | case1 | case2 | l1_se3 | pid | pid_nn | se3"
+ALLOWED_MODES = "baseline | case1 | case2 | indi | l1_se3 | pid | pid_nn | se3"
 
 
 def launch(*args, timeout=900):  # a hang guard only: a loaded machine may compile the kernels for minutes
@@ -141,8 +141,10 @@ def test_every_mode_is_swapped_in_by_set_and_parallel_runs_do_not_interfere(tmp_
     for i, (param, mode) in enumerate(MODES):
         out = tmp_path / f"{mode}-{i}"
         ticks = 100 + 20 * i
+        measures = (POSITION_CONTROLLERS if param.startswith("position") else ATTITUDE_CONTROLLERS)[mode].measures
+        sensors = ("--set", "simulator.imu.publish=true") if measures else ()  # what the mode reads
         runs.append((out, param, mode, ticks, start("--composed", "--no-bag", "--duration", str(ticks / 1000),
-                                                    "--out", str(out), "--set", f"{param}={mode}")))
+                                                    "--out", str(out), "--set", f"{param}={mode}", *sensors)))
     for out, param, mode, ticks, proc in runs:
         _, err = proc.communicate(timeout=900)  # a hang guard only: a run per mode at once on a loaded machine
         assert proc.returncode == 0, err[-2000:]

@@ -306,7 +306,7 @@ def test_simulator_aborts_naming_the_input_it_waited_for(ctx):
 
 
 @pytest.mark.parametrize("name,value,needle", [
-    ("mode", "fuzzy", "baseline | case1 | case2 | l1_se3 | pid | pid_nn | se3"),
+    ("mode", "fuzzy", "baseline | case1 | case2 | indi | l1_se3 | pid | pid_nn | se3"),
     ("position_rate", 300.0, "attitude_rate (1000.0) divided by a whole number"),
     ("nn.hiden", 5, "one of the declared parameters"),
 ])

@@ -23,7 +23,7 @@ def test_from_flat_round_trips_and_coerces_int_to_float():
 
 
 @pytest.mark.parametrize("name,value,needle", [
-    ("mode", "fuzzy", "baseline | case1 | case2 | l1_se3 | pid | pid_nn | se3"),
+    ("mode", "fuzzy", "baseline | case1 | case2 | indi | l1_se3 | pid | pid_nn | se3"),
     ("nn.hidden", 0, ">= 1"),
     ("nn.hidden", 2.5, "int"),
     ("gravity", -1.0, "> 0.0"),

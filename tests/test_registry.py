@@ -29,9 +29,10 @@ def run(script: str, *args, env=None) -> subprocess.CompletedProcess:
 
 
 def test_every_implementation_is_found_without_a_list_of_them():
-    assert list(POSITION_CONTROLLERS) == ["baseline", "case1", "case2", "l1_se3", "pid", "pid_nn", "se3"]
-    assert list(ATTITUDE_CONTROLLERS) == ["l1_se3", "mrac_nn", "pid", "se3"]
-    assert list(PLANT_EFFECTS) == ["none"]
+    assert list(POSITION_CONTROLLERS) == ["baseline", "case1", "case2", "indi", "l1_se3", "pid", "pid_nn", "se3"]
+    assert list(ATTITUDE_CONTROLLERS) == ["indi", "l1_se3", "mrac_nn", "pid", "se3"]
+    # ours (a test's own instrument, such as test_indi's rope, registers beside them in its process)
+    assert [e for e in PLANT_EFFECTS if PLANT_EFFECTS[e].__module__.startswith("quad_sim.")] == ["none"]
     assert {"figure_eight", "hover", "step"} <= set(TRAJECTORIES)
     assert all(POSITION_CONTROLLERS[mode].mode == mode for mode in POSITION_CONTROLLERS)
 
@@ -89,10 +90,10 @@ def _twice() -> None:
 def test_an_unknown_mode_is_refused_with_the_installed_modes():
     bad = run("simulate.py", "--config", str(CONFIG), "--set", "position_controller.mode=dummy_pd", "--duration", "0.1",
               "--quiet", "--out", "/nonexistent-never-written")
-    assert bad.returncode == 2 and "allowed: baseline | case1 | case2 | l1_se3 | pid | pid_nn | se3" in bad.stderr
+    assert bad.returncode == 2 and "allowed: baseline | case1 | case2 | indi | l1_se3 | pid | pid_nn | se3" in bad.stderr
     bad = run("simulate.py", "--config", str(CONFIG), "--set", "position_controller.mode=fuzzy", "--duration", "0.1",
               "--quiet", "--out", "/nonexistent-never-written", env=with_plugin())
-    assert bad.returncode == 2 and "allowed: baseline | case1 | case2 | dummy_pd | l1_se3 | pid | pid_nn | se3" in bad.stderr
+    assert bad.returncode == 2 and "allowed: baseline | case1 | case2 | dummy_pd | indi | l1_se3 | pid | pid_nn | se3" in bad.stderr
 
 
 @pytest.mark.slow

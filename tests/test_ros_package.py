@@ -183,5 +183,5 @@ def test_a_colcon_install_ships_configs_and_docs_and_refuses_a_bad_value_before_
     bad = from_install(install, "quad_launcher", "quad-launch", "--set", "position_controller.mode=fuzzy", "--no-bag",
                        cwd=tmp_path, numba=tmp_path / "numba")
     assert bad.returncode == 2 and bad.stderr.strip().splitlines()[-1] == (
-        "launch.py: position_controller: parameter 'mode' = 'fuzzy' is invalid; allowed: baseline | case1 | case2 | l1_se3 | pid | pid_nn | se3")
+        "launch.py: position_controller: parameter 'mode' = 'fuzzy' is invalid; allowed: baseline | case1 | case2 | indi | l1_se3 | pid | pid_nn | se3")
     assert "Traceback" not in bad.stderr and compiled_kernels(tmp_path / "numba") == []

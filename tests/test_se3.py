@@ -2,14 +2,12 @@
 against Lee, Leok and McClamroch (CDC 2010): its attitude error, the convergence from a large
 attitude error it claims, and, on the article's plant, the altitude sag of a law that knows only
 the nominal mass; both SE(3) laws (plain and with L1) through the graph, bit for bit as offline."""
-import json
 import math
-import subprocess
 
 import numpy as np
 import pytest
 
-from conftest import CONFIG, PYTHON, ROOT
+from conftest import CONFIG, flown_against_offline, refusal
 from quad_msgs_py import state as S
 from quad_msgs_py.vehicle_params import VehicleParams
 from quad_mrac.attitude_controller_template import AttitudeControllerParams
@@ -112,10 +110,7 @@ def test_on_the_articles_plant_the_se3_law_settles_below_the_reference_by_its_ma
      "attitude_controller: parameter 'se3.kw' = -3.0 is invalid; allowed: float > 0.0"),
 ], ids=["nan-at-start", "negative-at-start", "negative-live"])
 def test_a_bad_se3_gain_is_refused_in_one_line_at_start_and_as_a_live_change(tmp_path, given, line):
-    args = [a for s in SE3 for a in ("--set", s)] + given
-    done = subprocess.run([PYTHON, str(ROOT / "scripts" / "simulate.py"), "--config", str(CONFIG), *args, "--quiet",
-                           "--out", str(tmp_path / "bad")], capture_output=True, text=True, timeout=600, cwd=ROOT)
-    assert done.returncode == 2 and done.stderr.strip().splitlines() == [f"simulate.py: {line}"]
+    assert refusal(tmp_path / "bad", *(a for s in SE3 for a in ("--set", s)), *given) == (2, [f"simulate.py: {line}"])
 
 
 GRAPH_CASES = [  # (law, preset, layout, early event, live change)
@@ -133,15 +128,6 @@ GRAPH_CASES = [  # (law, preset, layout, early event, live change)
 @pytest.mark.parametrize("law,preset,layout,early,change", GRAPH_CASES, ids=[f"{c[0]}-{c[1]}-{c[2]}" for c in GRAPH_CASES])
 def test_the_comparators_fly_presets_through_the_graph_as_offline_bit_for_bit_with_a_live_gain_change(
         tmp_path, law, preset, layout, early, change):
-    files = [CONFIG, ROOT / "config" / "scenarios" / f"{preset}.yaml"]
-    sets = [a for s in (f"position_controller.mode={law}", f"attitude_controller.mode={law}", *early)
-            for a in ("--set", s)]
-    cmd = [PYTHON, str(ROOT / "scripts" / "launch.py"), *(a for f in files for a in ("--config", str(f))), *sets,
-           "--set-at", "0.2", change, "--duration", "0.4", "--check-offline",
-           "--out", str(tmp_path / "run"), *(["--composed"] if layout == "composed" else [])]
-    res = subprocess.run(cmd, capture_output=True, text=True, timeout=900, cwd=ROOT)  # a hang guard only
-    assert res.returncode == 0, res.stderr[-3000:]
-    m = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    assert m["status"] == "done" and (m["position_mode"], m["attitude_mode"]) == (law, law)
-    assert set(m["offline_difference"].values()) == {0.0}, m["offline_difference"]  # every signal, bit for bit
-    assert m["parameter_changes"] == [f"0.2 {change}"]
+    m = flown_against_offline(tmp_path / "run", preset, [f"position_controller.mode={law}",
+                                                         f"attitude_controller.mode={law}", *early], change, layout)
+    assert (m["position_mode"], m["attitude_mode"]) == (law, law)

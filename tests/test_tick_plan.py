@@ -7,8 +7,9 @@ import pytest
 
 from quad_launcher.graph import node_class
 from quad_msgs_py.tick_plan import PLAN, ROLE, table
-from quad_msgs_py.topics import (ATTITUDE_CMD, ATTITUDE_CONTROLLER, DIAGNOSTICS, GRAPH_TOPICS, ODOM,
-                                 PARAMETER_EVENTS, POSITION_CONTROLLER, REFERENCE, TRAJECTORY_GENERATOR, UNSTAMPED)
+from quad_msgs_py.topics import (ATTITUDE_CMD, ATTITUDE_CONTROLLER, DIAGNOSTICS, GRAPH_TOPICS, IMU, ODOM,
+                                 PARAMETER_EVENTS, POSITION_CONTROLLER, REFERENCE, ROTOR_SPEEDS, TRAJECTORY_GENERATOR,
+                                 UNSTAMPED)
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -27,6 +28,18 @@ def test_between_position_ticks_the_attitude_controller_needs_the_odometry_alone
     assert ROLE[TRAJECTORY_GENERATOR].needs(5)(13) == (ODOM.name,)  # the trigger of every tick
 
 
+def test_a_mode_that_measures_more_waits_for_it_after_its_roles_inputs_in_the_plans_order():
+    position, attitude = ROLE[POSITION_CONTROLLER], ROLE[ATTITUDE_CONTROLLER]
+    measured = position.measured((ROTOR_SPEEDS, IMU))
+    assert measured == (IMU, ROTOR_SPEEDS)
+    assert position.needs(5, measured)(10) == (ODOM.name, REFERENCE.name, IMU.name, ROTOR_SPEEDS.name)
+    assert position.needs(5, measured)(13) == ()  # a skipped tick stays skipped
+    needs = attitude.needs(5, attitude.measured((ROTOR_SPEEDS,)))
+    assert needs(10) == (ODOM.name, ATTITUDE_CMD.name, ROTOR_SPEEDS.name) and needs(13) == (ODOM.name, ROTOR_SPEEDS.name)
+    with pytest.raises(ValueError, match="attitude_controller offers no measurement /quad/imu"):
+        attitude.measured((IMU,))
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("role", PLAN, ids=lambda r: r.node)
 def test_each_node_reads_its_roles_inputs_and_publishes_its_roles_outputs_and_no_other_graph_topic(ctx, role):
@@ -37,5 +50,20 @@ def test_each_node_reads_its_roles_inputs_and_publishes_its_roles_outputs_and_no
         assert read == {t.name for t in (*role.inputs, *role.between)}
         every_node = {DIAGNOSTICS.name, PARAMETER_EVENTS.name}  # each node's reports and parameter record
         assert set(node.publishers_by_topic) == {t.name for t in role.outputs} | every_node
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("node_name", [POSITION_CONTROLLER, ATTITUDE_CONTROLLER])
+def test_an_indi_controller_node_also_reads_what_its_mode_measures(ctx, node_name):
+    from rclpy.parameter import Parameter
+    node = node_class(node_name)(context=ctx, parameter_overrides=[Parameter("mode", value="indi")])
+    try:
+        stamped = {t.name for t in GRAPH_TOPICS if t.cadence != UNSTAMPED}
+        read = {s.topic_name for s in node.subscriptions if s.topic_name in stamped}
+        role = ROLE[node_name]
+        assert read == {t.name for t in (*role.inputs, *role.between, *node.controller.measures)}
+        assert node.controller.measures and set(node.controller.measures) <= set(role.measures)
     finally:
         node.destroy_node()

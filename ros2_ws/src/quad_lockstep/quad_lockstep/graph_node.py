@@ -34,7 +34,7 @@ from quad_lockstep.sim_clock import SimClock
 from quad_lockstep.ticks import TickInputs, TickSchedule
 from quad_lockstep.ros_parameters import CheckedParameters, declare_parameters
 from quad_msgs_py.parameters import ParameterSchedule, apply_changes, output_parameters, parse_entry
-from quad_msgs_py.tick_plan import ROLE, RoleTick
+from quad_msgs_py.tick_plan import ROLE
 from quad_msgs_py.topics import (DIAGNOSTICS, EVERY_NODE, GRAPH_READER_QOS, GRAPH_TOPICS, PARAMETER_EVENTS, Topic,
                                  message_class)
 from quad_msgs_py.validation import Conflict, Rejected, rejection_message
@@ -173,13 +173,16 @@ class GraphNode(CheckedParameters, Node):
         for pub in self.publishers_by_topic.values():
             pub.refresh()
 
-    def subscribe_ticks(self, schedule: TickSchedule, on_tick: Callable[[int, list[bytes]], None]) -> RoleTick:
-        """Subscribe to the inputs of this node's role (quad_msgs_py.tick_plan) and call
-        ``on_tick(stamp, messages)`` (after ``tick_started``) once a tick has every message its role
-        computes from, in the plan's order (lockstep.TickInputs). Returns the role's plan."""
+    def subscribe_ticks(self, schedule: TickSchedule, on_tick: Callable[[int, list[bytes]], None],
+                        measures: tuple[Topic, ...] = ()) -> tuple[Topic, ...]:
+        """Subscribe to the inputs of this node's role (quad_msgs_py.tick_plan), and to those of its
+        ``measures`` the mode reads, and call ``on_tick(stamp, messages)`` (after ``tick_started``)
+        once a tick has every message it computes from, in the plan's order (lockstep.TickInputs).
+        Returns the topics of a position tick's messages, in their order."""
         role = ROLE[self.get_name()]
-        topics = tuple(dict.fromkeys((*role.inputs, *role.between)))
-        inputs = TickInputs(schedule, role.needs(schedule.decimation), [t.name for t in topics])
+        measured = role.measured(measures)
+        topics = tuple(dict.fromkeys((*role.inputs, *role.between, *measured)))
+        inputs = TickInputs(schedule, role.needs(schedule.decimation, measured), [t.name for t in topics])
         for topic in topics:
             def on_message(data: bytes, name: str = topic.name) -> None:
                 try:
@@ -192,7 +195,7 @@ class GraphNode(CheckedParameters, Node):
                     self.tick_started()
                     on_tick(*tick)
             self.subscribe(topic, on_message)
-        return role
+        return role.inputs + measured
 
     def reject(self, rejected: Rejected) -> None:
         """An input message refused: ignore it, say why (log, and WARN on /diagnostics, within the

@@ -18,6 +18,7 @@ from quad_msgs_py.jit import Workspace
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.parameters import groups, spec
 from quad_msgs_py.registry import Registry
+from quad_msgs_py.topics import Topic
 from quad_mrac.position_controller_template import NeuralNetworkParams, ReferenceModelParams
 from quad_msgs_py.vehicle_params import RotorParams
 
@@ -68,6 +69,9 @@ class AttitudeController(ABC):
     mode: ClassVar[str]
     Params: ClassVar[type | None] = None  # this mode's own parameters, attitude_controller.<mode>.* (a parameter dataclass)
     tuned_fields: ClassVar[tuple[str, ...]] = ()  # workspace fields computed from live parameters (controller_workspace.retune)
+    # what it reads besides the odometry and the command (of the role's measures, quad_msgs_py.tick_plan),
+    # decoded into its workspace's SENSED field before each step (quad_mrac.controller_workspace)
+    measures: ClassVar[tuple[Topic, ...]] = ()
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)

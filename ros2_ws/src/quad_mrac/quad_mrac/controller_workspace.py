@@ -21,13 +21,18 @@ X_REF = HEAD.field("x_ref")  # (6,): reference-model state
 E_REF = HEAD.field("e_ref")  # (6,): x_p - x_ref
 NORMS = HEAD.field("norms")  # (2,): ||W_hat||_F, ||V_hat||_F
 THETA = HEAD.field("theta")  # (9, 3): Case II gains, or (0, 3)
+# (7,): what a mode measures beyond the odometry (its class's ``measures``), written before its step
+# by the node (decoded) and the offline loop (the simulator's outputs); zeros for a mode that measures none
+SENSED = HEAD.field("sensed")
+SENSED_FORCE = slice(0, 3)  # of SENSED: the specific force of /quad/imu, body [m/s^2]
+SENSED_SPEEDS = slice(3, 7)  # of SENSED: the rotor speeds of /quad/rotor_speeds [rad/s]
 
 
 def head_specs(theta: np.ndarray | None = None) -> dict[str, tuple[tuple[int, ...], np.ndarray | None]]:
     """(shape, initial value) of the head's fields; ``theta``: the Case II gains, if any."""
     theta = np.zeros((0, 3)) if theta is None else theta
     return {"out": ((3,), None), "delta": ((3,), None), "x_ref": ((6,), None), "e_ref": ((6,), None),
-            "norms": ((2,), None), "theta": (theta.shape, theta)}
+            "norms": ((2,), None), "theta": (theta.shape, theta), "sensed": ((7,), None)}
 
 
 def retune(controller: Any, params: Any) -> None:

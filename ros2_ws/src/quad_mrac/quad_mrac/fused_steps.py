@@ -20,13 +20,14 @@ from typing import Sequence
 import numpy as np
 
 from quad_msgs_py import codecs
-from quad_msgs_py.codecs import (ATTITUDE_TELEMETRY_FIELDS, accel_into, attitude_cmd_into, odometry_into, put, put_stamp,
-                                 reference_into)
+from quad_msgs_py.codecs import (ATTITUDE_TELEMETRY_FIELDS, accel_into, attitude_cmd_into, imu_into, odometry_into, put,
+                                 put_stamp, reference_into, rotor_speeds_into)
 from quad_msgs_py.jit import kernel, view1
 from quad_msgs_py import state as S
-from quad_msgs_py.topics import (ACCEL_CMD, ATTITUDE_CMD, ATTITUDE_TELEMETRY, DELTA_HAT, MOTOR_CMD, MRAC_TELEMETRY,
-                                 Topic)
-from quad_mrac.controller_workspace import DELTA, E_REF, HEAD, NORMS, OUT, THETA, X_REF, head_specs
+from quad_msgs_py.topics import (ACCEL_CMD, ATTITUDE_CMD, ATTITUDE_TELEMETRY, DELTA_HAT, IMU, MOTOR_CMD, MRAC_TELEMETRY,
+                                 ROTOR_SPEEDS, Topic)
+from quad_mrac.controller_workspace import (DELTA, E_REF, HEAD, NORMS, OUT, SENSED_FORCE, SENSED_SPEEDS, THETA, X_REF,
+                                            head_specs)
 from quad_mrac.flatness import convert_attitude
 from quad_mrac.motor_mixer import motor_command
 
@@ -34,6 +35,25 @@ from quad_mrac.motor_mixer import motor_command
 def decode_failed(code: int, topics: Sequence[Topic]) -> ValueError:
     """The error of a step that returned ``code`` for inputs ``topics`` (in the step's order)."""
     return codecs.failed(topics[code - 1].name)
+
+
+_MEASUREMENTS = {IMU.name: (imu_into, SENSED_FORCE), ROTOR_SPEEDS.name: (rotor_speeds_into, SENSED_SPEEDS)}
+
+
+class Measurements:
+    """What a controller's mode measures beyond its role's inputs (its class's ``measures``, in the
+    tick plan's order): :meth:`decode` writes those messages into its workspace's SENSED field."""
+
+    def __init__(self, topics: Sequence[Topic], sensed: np.ndarray) -> None:
+        self.topics = tuple(topics)
+        self._into = [(_MEASUREMENTS[t.name][0], sensed[_MEASUREMENTS[t.name][1]]) for t in self.topics]
+
+    def decode(self, messages: Sequence[bytes]) -> int:
+        """0, or the number of the first message (1 = the first) whose bytes are not their layout."""
+        for i, (data, (into, out)) in enumerate(zip(messages, self._into)):
+            if not into(data, out):
+                return i + 1
+        return 0
 
 
 def _slots(*indices: int) -> np.ndarray:

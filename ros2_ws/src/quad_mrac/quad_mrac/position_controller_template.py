@@ -17,6 +17,7 @@ from quad_msgs_py.jit import Workspace
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.parameters import ParameterError, groups, spec
 from quad_msgs_py.registry import Registry
+from quad_msgs_py.topics import Topic
 
 POSITION_CONTROLLERS: Registry[PositionController] = Registry(
     "position controller", "mode", "quad_mrac.position_controllers", "quad_mrac.position_controllers")
@@ -97,6 +98,9 @@ class PositionController(ABC):
     mode: ClassVar[str]
     Params: ClassVar[type | None] = None  # this mode's own parameters, position_controller.<mode>.* (a parameter dataclass)
     uses_nn: ClassVar[bool] = False  # its Delta_hat is an NN output (analysis shows the NN's panels)
+    # what it reads besides the odometry and the reference (of the role's measures, quad_msgs_py.tick_plan),
+    # decoded into its workspace's SENSED field before each step (quad_mrac.controller_workspace)
+    measures: ClassVar[tuple[Topic, ...]] = ()
     tuned_fields: ClassVar[tuple[str, ...]] = ()  # workspace fields computed from live parameters (controller_workspace.retune)
 
     def __init_subclass__(cls, **kwargs) -> None:

@@ -28,8 +28,9 @@ from quad_msgs_py import run_status
 from quad_msgs_py.frames import BODY_FRAME, WORLD_FRAME, euler_from_quaternion, quaternion_from_euler
 from quad_msgs_py.jit import kernel
 from quad_msgs_py.run_status import RunStatus
-from quad_msgs_py.topics import (ACCEL_CMD, ATTITUDE_CMD, ATTITUDE_TELEMETRY, CLOCK, DELTA_HAT, DISTURBANCE,
-                                 MOTOR_CMD, MRAC_TELEMETRY, ODOM, PATH_MARKERS, REFERENCE, SIM_PARAMS, message_class)
+from quad_msgs_py.topics import (ACCEL_CMD, ATTITUDE_CMD, ATTITUDE_TELEMETRY, CLOCK, DELTA_HAT, DISTURBANCE, IMU,
+                                 MOTOR_CMD, MRAC_TELEMETRY, ODOM, PATH_MARKERS, REFERENCE, ROTOR_SPEEDS, SIM_PARAMS,
+                                 message_class)
 
 NS_PER_S = 1_000_000_000
 _ENCAPSULATION = b"\x00\x01\x00\x00"  # CDR little endian, no options
@@ -214,6 +215,15 @@ def wrench_layout() -> Layout:
     return _stamped(DISTURBANCE.name, DISTURBANCE.type, BODY_FRAME).doubles("wrench", 6)
 
 
+def imu_layout() -> Layout:
+    """sensor_msgs/Imu in `base_link` (/quad/imu): orientation (4) with its covariance (9; [0] = -1:
+    no orientation estimate, REP-145), angular_velocity (3) and linear_acceleration (3, the specific
+    force: +g up at rest), each with a covariance (9, zeros: unknown)."""
+    return (_stamped(IMU.name, IMU.type, BODY_FRAME).doubles("orientation", 4).doubles("orientation_covariance", 9)
+            .doubles("angular_velocity", 3).doubles("angular_velocity_covariance", 9)
+            .doubles("linear_acceleration", 3).doubles("linear_acceleration_covariance", 9))
+
+
 def joint_state_layout(topic: str, names: Sequence[str], fields: Iterable[str]) -> Layout:
     """sensor_msgs/JointState with fixed names; ``fields`` (of position, velocity, effort) carry one
     value per name, the others are empty."""
@@ -376,6 +386,22 @@ class WrenchEncoder(Outgoing):
         return self.data()
 
 
+class ImuEncoder(Outgoing):
+    """/quad/imu from the body rates (3) [rad/s] and the specific force (3) [m/s^2], body frame."""
+
+    def __init__(self) -> None:
+        super().__init__(imu_layout())
+        v = self.values
+        v["orientation_covariance"][0] = -1.0
+        self._rates, self._force = v["angular_velocity"], v["linear_acceleration"]
+
+    def encode(self, stamp: int, rates: np.ndarray, specific_force: np.ndarray) -> bytes:
+        self.set_stamp(stamp)
+        self._rates[:] = rates
+        self._force[:] = specific_force
+        return self.data()
+
+
 class JointStateEncoder(Outgoing):
     """A JointState with fixed names; fill ``values[field]`` (position / velocity / effort), then encode."""
 
@@ -404,6 +430,11 @@ def attitude_cmd_encoder() -> JointStateEncoder:
 def motor_cmd_encoder() -> JointStateEncoder:
     """/quad/motor_cmd: velocity = rotor speeds [rad/s], effort = rotor thrusts [N]."""
     return JointStateEncoder(MOTOR_CMD.name, ROTOR_NAMES, ("velocity", "effort"))
+
+
+def rotor_speeds_encoder() -> JointStateEncoder:
+    """/quad/rotor_speeds: velocity = the speeds the rotors turned at [rad/s]."""
+    return JointStateEncoder(ROTOR_SPEEDS.name, ROTOR_NAMES, ("velocity",))
 
 
 def sim_params_encoder() -> JointStateEncoder:
@@ -535,6 +566,8 @@ _ATTITUDE_CMD = Decoder(joint_state_layout(ATTITUDE_CMD.name, ATTITUDE_CMD_NAMES
 _MOTOR_LAYOUT = joint_state_layout(MOTOR_CMD.name, ROTOR_NAMES, ("velocity", "effort"))
 _MOTOR_SPEEDS = Decoder(_MOTOR_LAYOUT, [("velocity", 4)])
 _MOTOR_THRUSTS = Decoder(_MOTOR_LAYOUT, [("effort", 4)])
+_IMU_FORCE = Decoder(imu_layout(), [("linear_acceleration", 3)])
+_ROTOR_SPEEDS = Decoder(joint_state_layout(ROTOR_SPEEDS.name, ROTOR_NAMES, ("velocity",)), [("velocity", 4)])
 _SIM_PARAMS = Decoder(joint_state_layout(SIM_PARAMS.name, SIM_PARAMS_NAMES, ("position",)), [("position", 4)])
 
 
@@ -542,6 +575,7 @@ _SIM_PARAMS = Decoder(joint_state_layout(SIM_PARAMS.name, SIM_PARAMS_NAMES, ("po
 # call too: False if the bytes are not the layout.
 _ODOM_PLAN, _REFERENCE_PLAN, _ACCEL_PLAN = _ODOM.plan, _REFERENCE.plan, _ACCEL.plan
 _ATTITUDE_CMD_PLAN = _ATTITUDE_CMD.plan
+_IMU_FORCE_PLAN, _ROTOR_SPEEDS_PLAN = _IMU_FORCE.plan, _ROTOR_SPEEDS.plan
 
 
 @kernel
@@ -574,9 +608,22 @@ def attitude_cmd_into(data: bytes, command: np.ndarray) -> bool:
     return _decode_doubles(data, _ATTITUDE_CMD_PLAN, _scratch(4), command)
 
 
+@kernel
+def imu_into(data: bytes, specific_force: np.ndarray) -> bool:
+    """/quad/imu bytes -> linear_acceleration (3,): the specific force, body [m/s^2]."""
+    return _decode_doubles(data, _IMU_FORCE_PLAN, _scratch(3), specific_force)
+
+
+@kernel
+def rotor_speeds_into(data: bytes, speeds: np.ndarray) -> bool:
+    """/quad/rotor_speeds bytes -> velocity (4,) [rad/s]."""
+    return _decode_doubles(data, _ROTOR_SPEEDS_PLAN, _scratch(4), speeds)
+
+
 def failed(topic: str) -> ValueError:
     """The error of a decoder of ``topic``'s layout (a fused step's failed input)."""
-    return next(d for d in (_ODOM, _REFERENCE, _ACCEL, _ATTITUDE_CMD) if d.layout.topic == topic).failed()
+    decoders = (_ODOM, _REFERENCE, _ACCEL, _ATTITUDE_CMD, _IMU_FORCE, _ROTOR_SPEEDS)
+    return next(d for d in decoders if d.layout.topic == topic).failed()
 
 
 def _doubles(decoder: Decoder, data: bytes, out: np.ndarray) -> None:

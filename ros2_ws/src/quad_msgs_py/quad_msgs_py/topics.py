@@ -104,6 +104,11 @@ MRAC_TELEMETRY = Topic("/quad/mrac/telemetry", "sensor_msgs/msg/JointState", POS
                        cadence=EVERY_POSITION_TICK)
 ATTITUDE_TELEMETRY = Topic("/quad/attitude/telemetry", "sensor_msgs/msg/JointState", ATTITUDE_CONTROLLER)
 SIM_PARAMS = Topic("/quad/sim/params", "sensor_msgs/msg/JointState", SIMULATOR, cadence=GROWING)
+# The inertial sensors INDI reads (published only with simulator.imu.publish: quad_sim.imu): the
+# accelerometer's specific force (linear_acceleration, body) beside the odometry's body rates, and
+# the speeds the rotors turned at over the tick before (JointState velocity), both stamped t_k.
+IMU = Topic("/quad/imu", "sensor_msgs/msg/Imu", SIMULATOR)
+ROTOR_SPEEDS = Topic("/quad/rotor_speeds", "sensor_msgs/msg/JointState", SIMULATOR)
 # The flown path and the reference as two LINE_STRIP markers, at a low rate (quad_msgs_py.markers; ours):
 # for 3D views such as Foxglove's. Its sim time is the first marker's header.stamp (after the array length).
 PATH_MARKERS = Topic("/quad/viz/path", "visualization_msgs/msg/MarkerArray", POSITION_CONTROLLER, stamp_at=8,
@@ -125,7 +130,7 @@ PARAMETER_EVENTS = Topic("/quad/parameter_events", "rcl_interfaces/msg/Parameter
 
 GRAPH_TOPICS = (CLOCK, ODOM, REFERENCE, ACCEL_CMD, ATTITUDE_CMD, MOTOR_CMD, ACCEL_TRUE, DELTA_HAT,
                 MRAC_TELEMETRY, ATTITUDE_TELEMETRY, SIM_PARAMS, PATH_MARKERS, ODOM_TRUE, WIND, DISTURBANCE,
-                DIAGNOSTICS, PARAMETER_EVENTS)
+                DIAGNOSTICS, PARAMETER_EVENTS, IMU, ROTOR_SPEEDS)
 """Every recorded topic; the simulator's final status has ``published.<name>`` for each."""
 
 GRAPH_STATUS = Topic("/lockstep/status", "diagnostic_msgs/msg/DiagnosticStatus", EVERY_NODE)

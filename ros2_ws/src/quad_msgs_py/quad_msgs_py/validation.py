@@ -27,7 +27,7 @@ import numpy as np
 from quad_msgs_py import codecs
 from quad_msgs_py.codecs import Layout
 from quad_msgs_py.jit import kernel
-from quad_msgs_py.topics import ACCEL_CMD, ATTITUDE_CMD, CLOCK, MOTOR_CMD, ODOM, REFERENCE
+from quad_msgs_py.topics import ACCEL_CMD, ATTITUDE_CMD, CLOCK, IMU, MOTOR_CMD, ODOM, REFERENCE, ROTOR_SPEEDS
 
 QUATERNION_TOLERANCE = 1e-6  # allowed | |q| - 1 | of an attitude on the wire (ours: 1e-16 is what we send)
 _OK, _SIZE, _FIXED, _NOT_FINITE, _QUATERNION = 0, 1, 2, 3, 4
@@ -168,6 +168,8 @@ CHECKS: dict[str, MessageCheck] = {
                                                               ("position",))),
     MOTOR_CMD.name: MessageCheck(codecs.joint_state_layout(MOTOR_CMD.name, codecs.ROTOR_NAMES,
                                                            ("velocity", "effort"))),
+    IMU.name: MessageCheck(codecs.imu_layout()),
+    ROTOR_SPEEDS.name: MessageCheck(codecs.joint_state_layout(ROTOR_SPEEDS.name, codecs.ROTOR_NAMES, ("velocity",))),
 }
 """The input topics of the graph and their checks."""
 

@@ -26,9 +26,10 @@ from quad_msgs_py.frames import yaw_through_quaternion
 from numba import njit, types
 
 from quad_msgs_py.jit import (CONTROLLER_SIGNATURE, EFFECT_SIGNATURE, F64, F64_2D, LAYOUT, TRAJECTORY_SIGNATURE,
-                              compiled, view1)
+                              compiled, kernel, view1)
 from quad_mrac.attitude_controllers import make_attitude_controller
-from quad_mrac.controller_workspace import DELTA, NORMS, OUT, THETA, X_REF, retune
+from quad_mrac.controller_workspace import (DELTA, NORMS, OUT, SENSED, SENSED_FORCE, SENSED_SPEEDS, THETA, X_REF,
+                                            retune)
 from quad_mrac.flatness import FlatnessConverter, convert_attitude
 from quad_offline.analysis.metrics import TimeSeries
 from quad_offline.recorded import SIGNALS
@@ -38,8 +39,9 @@ from quad_run.run_config import RunConfig
 from quad_mrac.trajectories import make_trajectory
 from quad_msgs_py import state as S
 from quad_msgs_py.parameters import ScheduledChange, apply_changes
-from quad_sim.simulator import (FINE, OUT_ACCEL, OUT_DISTURBANCE, OUT_TRUE, OUT_WIND, SCHEDULE_INERTIA,
-                                 SCHEDULE_MASS, WORK_BODY, Simulator, plant_tick)
+from quad_msgs_py.topics import IMU, ROTOR_SPEEDS
+from quad_sim.simulator import (FINE, OUT_ACCEL, OUT_DISTURBANCE, OUT_ROTOR_SPEEDS, OUT_SPECIFIC_FORCE, OUT_TRUE,
+                                 OUT_WIND, SCHEDULE_INERTIA, SCHEDULE_MASS, WORK_BODY, Simulator, plant_tick)
 
 ProgressCallback = Callable[[int, int, float], None]  # (ticks done, n_ticks, wall s since tick 0)
 
@@ -56,14 +58,32 @@ _SIGNATURE = types.UniTuple(types.int64, 2)(
     F64_2D, F64, F64, F64, F64,  # mixer inverse, coefficients, wrench, thrusts, speeds
     _EFFECT, F64, types.boolean, F64,  # plant effect kernel, coefficients, whether it acts, its wrench
     F64, F64, F64, F64, types.int64, types.int64, F64_2D, F64,  # plant (see Simulator)
-    F64, F64, types.UniTuple(F64_2D, len(SIGNALS)))  # reference, attitude command, log
+    F64, F64, F64, types.UniTuple(F64_2D, len(SIGNALS)))  # reference, attitude command, measured, log
+
+
+@kernel
+def sense(sim_out: np.ndarray, force: float, speeds: float, sensed: np.ndarray) -> None:
+    """The simulator's outputs a controller reads (flags ``force``, ``speeds``) into its SENSED field."""
+    if force != 0.0:
+        sensed[SENSED_FORCE] = sim_out[OUT_SPECIFIC_FORCE]
+    if speeds != 0.0:
+        sensed[SENSED_SPEEDS] = sim_out[OUT_ROTOR_SPEEDS]
+
+
+def measured_flags(position: object, attitude: object) -> np.ndarray:
+    """The ``measured`` flags of :func:`lockstep`: (force, speeds) read by the position controller,
+    then by the attitude controller (their classes' ``measures``)."""
+    return np.array([float(t in c.measures) for c in (position, attitude) for t in (IMU, ROTOR_SPEEDS)])
 
 
 @njit(_SIGNATURE, cache=True, nogil=True)
 def lockstep(k0, k1, row0, decimation, dt, trajectory, traj_c, position, pos_buf, pos_lay, conv_c,
              attitude, att_buf, att_lay, mix_inv, mix_c, wrench, thrusts, speeds, effect, effect_c, effect_acts,
-             effect_wrench, odom, sim_state, sim_model, work, method, substeps, scratch, sim_out, ref, command, log):
+             effect_wrench, odom, sim_state, sim_model, work, method, substeps, scratch, sim_out, ref, command, measured, log):
     """Ticks k0 .. k1 - 1 (or until divergence); returns (next tick, plant_tick's cause).
+
+    measured: which of the simulator's sensor outputs each controller reads, as the node decodes
+    them from /quad/imu and /quad/rotor_speeds (:func:`measured_flags`).
 
     log: 2-D views of the series in the order of quad_offline.recorded.SIGNALS, one row per tick:
     tick k in row k - k0 + row0. This loop is where each signal's offline value comes from."""
@@ -71,6 +91,7 @@ def lockstep(k0, k1, row0, decimation, dt, trajectory, traj_c, position, pos_buf
      l_inertia, l_att_torque, l_att_xref, l_att_delta, l_theta, l_true, l_wind, l_dist) = log
     u, torque = view1(pos_buf, pos_lay, OUT), view1(att_buf, att_lay, OUT)
     theta = view1(pos_buf, pos_lay, THETA)
+    pos_sensed, att_sensed = view1(pos_buf, pos_lay, SENSED), view1(att_buf, att_lay, SENSED)
     body = work[WORK_BODY]  # the true plant of the tick plant_tick integrates
     for k in range(k0, k1):
         t = k * dt
@@ -81,8 +102,10 @@ def lockstep(k0, k1, row0, decimation, dt, trajectory, traj_c, position, pos_buf
         if k % decimation == 0:
             trajectory(t, traj_c, ref)
             ref[S.REF_YAW] = yaw_through_quaternion(ref[S.REF_YAW])
+            sense(sim_out, measured[0], measured[1], pos_sensed)
             position(odom, ref, pos_buf, pos_lay)
             convert_attitude(u, odom[S.YAW], ref[S.REF_YAW], conv_c, command)
+        sense(sim_out, measured[2], measured[3], att_sensed)
         attitude(odom, command, att_buf, att_lay)
         motor_command(command[S.ATT_THRUST], torque, mix_inv, mix_c, wrench, thrusts, speeds)
         if effect_acts:
@@ -163,7 +186,7 @@ class ClosedLoop:
                 mixer.wrench, mixer.thrusts, mixer.speeds, sim.effect.kernel, sim.effect.coefficients,
                 sim.effect.acts, sim.effect_wrench, sim.measured, sim.state, sim.model,
                 sim.work, sim.method, sim.substeps, sim.scratch,
-                sim.out, ref, command, log)
+                sim.out, ref, command, measured_flags(pos, att), log)
         due: dict[int, list[ScheduledChange]] = {}
         for change in self.cfg.schedule:
             due.setdefault(change.tick(sim.tick_dt), []).append(change)

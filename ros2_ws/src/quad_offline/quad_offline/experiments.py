@@ -36,6 +36,8 @@ COMPARATORS: dict[str, list[str]] = {  # the field's laws beside the article's (
     # L1Quad's flight mode is entered (quad_mrac.l1_augmentation); a config with another take-off sets its own
     "l1_se3": ["position_controller.mode=l1_se3", "attitude_controller.mode=l1_se3",
                "position_controller.l1_se3.l1.engage_time=5.0", "attitude_controller.l1_se3.l1.engage_time=5.0"],
+    # both loops incremental; the simulator publishes the accelerometer and rotor speeds they read
+    "indi": ["position_controller.mode=indi", "attitude_controller.mode=indi", "simulator.imu.publish=true"],
 }
 LAWS = {**EXPERIMENTS, **COMPARATORS}
 """Every law a study flies by name: the article's experiments, then the comparators."""

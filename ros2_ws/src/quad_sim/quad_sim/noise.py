@@ -27,6 +27,7 @@ PAIRS_PER_TICK = 8  # normals of one tick and stream: at most 2 * PAIRS_PER_TICK
 TURBULENCE = 1
 SENSORS = 2
 TURBULENCE_START = 3  # the stationary initial state of the Dryden filters
+ACCELEROMETER = 4  # the accelerometer's white noise (quad_sim.imu)
 
 
 @kernel

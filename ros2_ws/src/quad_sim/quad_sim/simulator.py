@@ -6,8 +6,9 @@ schedule, the rotor efficiencies and the wind are sampled at t_k and held, and e
 integrated in physics_dt substeps (Euler, as the article's 1 ms fixed-step solver, or RK4). The
 scenario's effects (ours, docs/scenarios.md; every default off): wind (quad_sim.wind), CoG offset
 (quad_sim.scenario, quad_sim.dynamics), motor lag and rotor faults, odometry noise / bias / delay and
-the ground (quad_sim.effects), and one registered plant effect (quad_sim.plant_effect_template). The
-simulator node and the offline runner call the same tick kernel.
+the ground (quad_sim.effects), the accelerometer and rotor-speed sensors (quad_sim.imu), and one
+registered plant effect (quad_sim.plant_effect_template). The simulator node and the offline runner
+call the same tick kernel.
 """
 from __future__ import annotations
 
@@ -28,7 +29,8 @@ from quad_sim.dynamics import (ENV_COG, ENV_EFFECT, ENV_SIZE, ENV_WIND, GRAVITY,
                                integrate, plant_constants)
 from quad_sim.effects import (GroundParams, RotorEffectsParams, SensorParams, corrupt, ground_contact,
                               motor_lag)
-from quad_sim.noise import SENSORS, TURBULENCE, TURBULENCE_START, normals
+from quad_sim.imu import ImuParams, specific_force
+from quad_sim.noise import ACCELEROMETER, SENSORS, TURBULENCE, TURBULENCE_START, normals
 from quad_sim.plant_effect_template import PLANT_EFFECTS, make_plant_effect
 from quad_sim.scenario import (EVENT, EVENT_RAMP, EVENT_SCALES, EVENT_TIME, N_SCALES, SCALE_COG, SCALE_INERTIA,
                                SCALE_MASS, MassSchedule, ScenarioParams)
@@ -64,6 +66,7 @@ class SimulatorParams:
     rotors: RotorEffectsParams = spec(default_factory=RotorEffectsParams)
     sensors: SensorParams = spec(default_factory=SensorParams)
     ground: GroundParams = spec(default_factory=GroundParams)
+    imu: ImuParams = spec(default_factory=ImuParams)
     effect: str = spec("none", choices=PLANT_EFFECTS)  # a wrench on the plant (quad_sim.plant_effects); ours
     # Each effect's own parameters, `<effect>.*` (an effect's Params; a team's through its entry point)
     effects: dict[str, Any] = groups(PLANT_EFFECTS.parameter_groups)
@@ -129,6 +132,10 @@ _GROUND_ON = MODEL.index("ground_on")
 _FRICTION = MODEL.index("friction")
 _CRASH_SPEED = MODEL.index("crash_speed")
 _IDEAL = MODEL.part("ideal_efficiency", N_ROTORS)  # ones: the efficiencies of intact rotors
+_IMU_ON = MODEL.index("imu_on")  # 1: sample the accelerometer and the rotor speeds (quad_sim.imu)
+_IMU_NOISY = MODEL.index("imu_noisy")
+_IMU_BIAS = MODEL.part("imu_bias", 3)
+_IMU_SIGMA = MODEL.part("imu_sigma", 3)
 # The true plant's change points (quad_sim.scenario, quad_sim.effects.RotorEffectsParams): each
 # tick's SCHEDULE row is computed from them (plant_at), never stored per tick.
 _VEHICLE_MASS = MODEL.index("vehicle_mass")  # m [kg]
@@ -161,6 +168,7 @@ _W_LAG = WORK.part("lagged_speeds", N_ROTORS)  # rotor speeds at the end of the 
 _W_SPEEDS = WORK.part("speeds", N_ROTORS)  # rotor speeds applied over the tick
 _W_WRENCH = WORK.part("ideal_wrench", 4)  # wrench of the commanded speeds (ideal rotors)
 _W_NOISE = WORK.part("noise", 16)  # standard normals
+_W_VELOCITY = WORK.part("velocity", 3)  # world velocity at the tick's start (the accelerometer's)
 _W_RING = WORK.tail("sensor_ring")  # (delay_ticks + 1) x 12 corrupted states
 
 # The tick kernel's outputs.
@@ -172,6 +180,8 @@ OUT_TRUE = OUT.part("true", S.SIZE)  # the true state of the next tick as /quad/
 OUT_WIND = OUT.part("wind", 3)  # the wind of the tick, world [m/s]
 OUT_DISTURBANCE = OUT.part("disturbance", 6)  # force, torque the scenario adds, body [N, N m] (Simulator)
 OUT_SENSED = OUT.part("sensed", S.SIZE)  # the odometry of the next tick before the quaternion (what /quad/odom encodes)
+OUT_SPECIFIC_FORCE = OUT.part("specific_force", 3)  # the accelerometer's sample of the next tick, body [m/s^2]
+OUT_ROTOR_SPEEDS = OUT.part("rotor_speeds", N_ROTORS)  # the speeds applied over the tick [rad/s]
 
 
 @kernel
@@ -317,11 +327,26 @@ def _disturbance(state: np.ndarray, mass: float, constants: np.ndarray, env: np.
 
 
 @kernel
+def _inertial_sensors(k: int, speeds: np.ndarray, state: np.ndarray, model: np.ndarray, work: np.ndarray,
+                      out: np.ndarray) -> None:
+    """Tick k's samples of the tick before (quad_sim.imu): OUT_SPECIFIC_FORCE, OUT_ROTOR_SPEEDS."""
+    noise = work[_W_NOISE][:3]
+    if model[_IMU_NOISY] != 0.0:
+        normals(model[_SEED], ACCELEROMETER, k, noise)
+    specific_force(state, work[_W_VELOCITY], model[_TICK_DT], model[_CONSTANTS][GRAVITY], model[_IMU_BIAS],
+                   model[_IMU_SIGMA], noise, out[OUT_SPECIFIC_FORCE])
+    measured = out[OUT_ROTOR_SPEEDS]
+    for i in range(N_ROTORS):
+        measured[i] = min(max(speeds[i], model[_SPEED_MIN]), model[_SPEED_MAX])
+
+
+@kernel
 def plant_tick(k: int, rotor_speeds: np.ndarray, state: np.ndarray, model: np.ndarray, work: np.ndarray,
                method: int, n_steps: int, scratch: np.ndarray, out: np.ndarray) -> int:
     """One call per tick k: wind and rotors -> wrench (OUT_WRENCH); integrate the tick (mean
     acceleration: OUT_ACCEL); ground contact; the odometry of the new state (OUT_MEASURED, OUT_TRUE,
-    OUT_SENSED); check divergence. work: the effects' state, and the true plant of tick k
+    OUT_SENSED) and, with the IMU on, its inertial sensors (OUT_SPECIFIC_FORCE, OUT_ROTOR_SPEEDS);
+    check divergence. work: the effects' state, and the true plant of tick k
     (WORK_BODY: mass, inertia, CoG, efficiencies), which the tick computes first (plant_at)."""
     if k == 0 or k >= work[_W_BODY_UNTIL]:
         plant_at(k, model, work)
@@ -358,6 +383,8 @@ def plant_tick(k: int, rotor_speeds: np.ndarray, state: np.ndarray, model: np.nd
     if model[_GROUND_ON] != 0.0:
         impact = ground_contact(state, wrench[0], mass, constants[GRAVITY], model[_FRICTION], model[_TICK_DT])
     _sense(k + 1, state, model, work, scratch[0, :4], out)
+    if model[_IMU_ON] != 0.0:
+        _inertial_sensors(k + 1, speeds, state, model, work, out)
     for i in range(state.shape[0]):
         if not math.isfinite(state[i]):
             return _NOT_FINITE
@@ -384,8 +411,10 @@ class Simulator:
     acceleration over the tick, world) [m/s^2], ``wind`` (3, world) [m/s] and ``disturbance``
     (force, torque, body) [N, N m] of the tick (the wind's drag change, the rotors' departure from
     their command, the CoG offset's moment, the plant effect's wrench), ``params_changed``, ``status`` (running, done, diverged,
-    crashed) and ``reason``. ``disturbed``: the scenario has wind, a CoG offset, rotor or sensor
-    effects, or a plant effect (the node publishes wind, disturbance and true state only then).
+    crashed) and ``reason``; with ``imu.publish``, ``specific_force`` (3, body) [m/s^2] and
+    ``rotor_speeds`` (4) [rad/s] of the tick before (quad_sim.imu; zeros before the first step).
+    ``disturbed``: the scenario has wind, a CoG offset, rotor or sensor effects, or a plant effect
+    (the node publishes wind, disturbance and true state only then).
     ``effect``: the plant effect (quad_sim.plant_effect_template), whose kernel writes each tick's
     wrench into ``effect_wrench`` before the tick kernel runs. The tick kernel's inputs are public
     (``model``, ``work``, ``method``, ``substeps``, ``scratch``, ``out``) so the offline lockstep can
@@ -440,6 +469,8 @@ class Simulator:
         m[_SENSOR_BIAS] = sensors.bias
         m[_DELAY] = sensors.delay_ticks
         m[_GROUND_ON], m[_FRICTION], m[_CRASH_SPEED] = ground.enabled, ground.friction, ground.crash_speed
+        imu = params.imu
+        m[_IMU_ON], m[_IMU_NOISY], m[_IMU_BIAS], m[_IMU_SIGMA] = imu.publish, imu.noisy, imu.accel_bias, imu.accel_sigma
         scenario = params.scenario
         m[_VEHICLE_MASS], m[_VEHICLE_INERTIA] = vehicle.mass, vehicle.inertia
         schedule = MassSchedule(scenario)
@@ -474,6 +505,8 @@ class Simulator:
         self.wind = self.out[OUT_WIND]
         self.disturbance = self.out[OUT_DISTURBANCE]
         self.sensed = self.out[OUT_SENSED]
+        self.specific_force = self.out[OUT_SPECIFIC_FORCE]
+        self.rotor_speeds = self.out[OUT_ROTOR_SPEEDS]
         _sense(0, self.state, self.model, self.work, self.scratch[0, :4], self.out)
         self.params_changed = False
         self.status = RUNNING

@@ -4,7 +4,8 @@ tick) -> /quad/motor_cmd, then /quad/attitude/telemetry, stamped t_k.
 Every tick: torques = update(odom_k, command) (quad_mrac.attitude_controllers, ``mode``: mrac_nn |
 pid), then the rotor mixer (quad_mrac.motor_mixer: thrusts clamped to the rotor range, speeds).
 On a position tick it waits for that tick's attitude command; between position ticks it holds the
-last one, as the offline runner does.
+last one, as the offline runner does. A mode that measures the rotor speeds (indi) waits for
+/quad/rotor_speeds of the tick as well.
 
     python -m quad_mrac.nodes.attitude_controller_node --ros-args --params-file config/paper.yaml -p use_sim_time:=true
 """
@@ -26,7 +27,7 @@ from quad_mrac.attitude_controller_template import AttitudeControllerParams
 from quad_mrac.attitude_controllers import make_attitude_controller
 from quad_mrac.controller_workspace import retune
 from quad_mrac import fused_steps
-from quad_mrac.fused_steps import AttitudeOutbox, decode_failed, attitude_inputs, attitude_outputs
+from quad_mrac.fused_steps import AttitudeOutbox, Measurements, decode_failed, attitude_inputs, attitude_outputs
 from quad_mrac.motor_mixer import MotorMixer
 from quad_msgs_py import state as S
 
@@ -48,16 +49,21 @@ class AttitudeControllerNode(GraphNode):
         self._state, self._command = np.zeros(S.SIZE), np.zeros(S.ATT_SIZE)
         self._out = AttitudeOutbox()
         self._motor, self._telemetry = self.publisher(MOTOR_CMD), self.publisher(ATTITUDE_TELEMETRY)
-        self.plan = self.subscribe_ticks(self.schedule, self._tick)
+        self._measured = Measurements(self.controller.measures, self.controller.ws["sensed"])
+        self.inputs = self.subscribe_ticks(self.schedule, self._tick, self.controller.measures)
 
     def on_parameters(self, params: list[Any]) -> None:
         retune(self.controller, params[0])
 
     def _tick(self, stamp: int, inputs: list[bytes]) -> None:
         # a position tick brings its new attitude command; between them the last one holds
-        failed = attitude_inputs(inputs[0], inputs[1] if len(inputs) > 1 else b"", self._state, self._command)
+        own = len(inputs) - len(self._measured.topics)  # 2 on a position tick, 1 between
+        failed = attitude_inputs(inputs[0], inputs[1] if own > 1 else b"", self._state, self._command)
+        if not failed and own < len(inputs):
+            measured = self._measured.decode(inputs[own:])
+            failed = measured and 2 + measured  # numbered after the role's two inputs
         if failed:
-            raise decode_failed(failed, self.plan.inputs)
+            raise decode_failed(failed, self.inputs)
         ws, mixer, out = self.controller.ws, self.mixer, self._out
         self.controller.kernel(self._state, self._command, ws.buf, ws.layout)
         attitude_outputs(stamp, self._command, ws.buf, ws.layout, mixer.inverse, mixer.coefficients, mixer.wrench,

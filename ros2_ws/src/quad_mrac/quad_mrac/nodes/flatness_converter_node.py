@@ -34,14 +34,14 @@ class FlatnessConverterNode(GraphNode):
         self.converter = FlatnessConverter(params)
         self._out = FlatnessOutbox()
         self._pub = self.publisher(ATTITUDE_CMD)
-        self.plan = self.subscribe_ticks(self.schedule, self._tick)
+        self.inputs = self.subscribe_ticks(self.schedule, self._tick)
 
     def _tick(self, stamp: int, inputs: list[bytes]) -> None:
         accel, odom, ref = inputs
         out = self._out
         failed = flatness_step(accel, odom, ref, stamp, out.io, self.converter.coefficients, out.words, out.slots)
         if failed:
-            raise decode_failed(failed, self.plan.inputs)
+            raise decode_failed(failed, self.inputs)
         data = out.command.data()
         self.tick_done()
         self._pub.publish(data)

@@ -5,7 +5,7 @@
 
 The law is quad_mrac.position_controllers (``mode``: baseline | case1 | case2 | l1_se3 | pid | pid_nn | se3):
 u_k = update(odom_k, r_k), on ticks k % (attitude_rate / position_rate) == 0, when both inputs of
-that stamp are here.
+that stamp are here (and /quad/imu, /quad/rotor_speeds when the mode measures them: indi).
 
     python -m quad_mrac.nodes.position_controller_node --ros-args --params-file config/paper.yaml -p use_sim_time:=true
 """
@@ -27,7 +27,7 @@ from quad_msgs_py.parameters import ParameterSchedule
 from quad_msgs_py.topics import ACCEL_CMD, DELTA_HAT, MRAC_TELEMETRY, PATH_MARKERS, POSITION_CONTROLLER
 from quad_mrac.controller_workspace import retune
 from quad_mrac import fused_steps
-from quad_mrac.fused_steps import PositionOutbox, decode_failed, position_inputs, position_outputs
+from quad_mrac.fused_steps import Measurements, PositionOutbox, decode_failed, position_inputs, position_outputs
 from quad_mrac.position_controller_template import PositionControllerParams
 from quad_mrac.position_controllers import make_position_controller
 from quad_msgs_py import state as S
@@ -52,16 +52,19 @@ class PositionControllerNode(GraphNode):
         self._accel, self._delta = self.publisher(ACCEL_CMD), self.publisher(DELTA_HAT)
         self._telemetry = self.publisher(MRAC_TELEMETRY)
         self._trail, self._markers = PathTrail(markers), self.publisher(PATH_MARKERS)
-        self.plan = self.subscribe_ticks(self.schedule, self._tick)
+        self._measured = Measurements(self.controller.measures, self.controller.ws["sensed"])
+        self.inputs = self.subscribe_ticks(self.schedule, self._tick, self.controller.measures)
 
     def on_parameters(self, params: list[Any]) -> None:
         retune(self.controller, params[0])
 
     def _tick(self, stamp: int, inputs: list[bytes]) -> None:
-        odom, ref = inputs
-        failed = position_inputs(odom, ref, self._state, self._ref)
+        failed = position_inputs(inputs[0], inputs[1], self._state, self._ref)
+        if not failed and len(inputs) > 2:
+            measured = self._measured.decode(inputs[2:])
+            failed = measured and 2 + measured  # numbered after the role's two inputs
         if failed:
-            raise decode_failed(failed, self.plan.inputs)
+            raise decode_failed(failed, self.inputs)
         ws, out = self.controller.ws, self._out
         self.controller.kernel(self._state, self._ref, ws.buf, ws.layout)
         position_outputs(stamp, ws.buf, ws.layout, out.words, out.slots)

@@ -5,7 +5,8 @@ the scenario corrupts it, attitude as a quaternion); wait for /quad/motor_cmd st
 integrate [t_k, t_k+1) with quad_sim.simulator.Simulator; start tick k+1 (/clock, /quad/odom), and
 only then, off the critical path, publish /quad/accel_true stamped t_k (mean acceleration over the
 tick) and, when the mass or inertia changed (and before tick 0), /quad/sim/params stamped t_k.
-When the scenario disturbs the plant (Simulator.disturbed), also /quad/sim/odom_true (beside
+With ``imu.publish`` (quad_sim.imu), /quad/imu and /quad/rotor_speeds of the tick before go with
+each tick's odometry. When the scenario disturbs the plant (Simulator.disturbed), also /quad/sim/odom_true (beside
 /quad/odom), /quad/sim/wind and /quad/sim/disturbance (of the tick, after its step), stamped t_k.
 Tick 0 waits for the start handshake (quad_lockstep.handshake), so no subscriber misses it.
 At the end (t_end, divergence, a crash, a missing input after ``input_timeout`` wall seconds, a
@@ -36,12 +37,13 @@ from quad_lockstep.handshake_channel import Handshake, signed_members, start_blo
 from quad_lockstep.runner import node_main
 from quad_msgs_py.parameters import spec
 from quad_msgs_py.rates import LockstepRates
+from quad_msgs_py import state as S
 from quad_msgs_py.run_status import ABORTED, DONE, EXIT_CODES, RUNNING, RunStatus
 from quad_lockstep import local_bus
 from quad_msgs_py.topics import (ACCEL_TRUE, CLOCK, CONTROL_NODES, DIAGNOSTICS, DISTURBANCE, GRAPH_QOS, GRAPH_READER_QOS,
-                                 GRAPH_STATUS,
-                                 MOTOR_CMD, ODOM, ODOM_TRUE, RECORDED, RECORDER, RECORDER_WINDOW, SIM_PARAMS, SIMULATOR,
-                                 WIND)
+                                 GRAPH_STATUS, IMU,
+                                 MOTOR_CMD, ODOM, ODOM_TRUE, RECORDED, RECORDER, RECORDER_WINDOW, ROTOR_SPEEDS,
+                                 SIM_PARAMS, SIMULATOR, WIND)
 from quad_msgs_py.validation import Conflict, Rejected, check_expected_stamp, check_message
 from quad_sim.simulator import Simulator, SimulatorParams
 from rclpy.clock import Clock
@@ -80,6 +82,9 @@ class SimulatorNode(GraphNode):
         self._accel_true, self._sim_params = self.publisher(ACCEL_TRUE), self.publisher(SIM_PARAMS)
         self._odom_true, self._wind, self._disturbance = (self.publisher(ODOM_TRUE), self.publisher(WIND),
                                                           self.publisher(DISTURBANCE))
+        self._sensors = self.sim_params.imu.publish  # /quad/imu and /quad/rotor_speeds with the odometry
+        self._imu, self._rotor_speeds = self.publisher(IMU), self.publisher(ROTOR_SPEEDS)
+        self._imu_enc, self._rotor_speeds_enc = codecs.ImuEncoder(), codecs.rotor_speeds_encoder()
         self.subscribe(MOTOR_CMD, self._on_motor_cmd)
         self._last_rejection = ""  # the latest input rejection any node (itself too) reported on /diagnostics
         self._diagnostics_verifier = self.run_token.verifier()
@@ -154,6 +159,10 @@ class SimulatorNode(GraphNode):
         self.tick_boundary(stamp)
         self._clock_pub.publish(self._clock_enc.encode(stamp))
         self._odom.publish(self._odom_enc.encode(stamp, self.sim.sensed))
+        if self._sensors:
+            self._imu.publish(self._imu_enc.encode(stamp, self.sim.sensed[S.BODY_RATES], self.sim.specific_force))
+            self._rotor_speeds_enc.values["velocity"][:] = self.sim.rotor_speeds
+            self._rotor_speeds.publish(self._rotor_speeds_enc.encode(stamp))
         if self.sim.disturbed:
             self._odom_true.publish(self._odom_true_enc.encode(stamp, self.sim.state))
 
