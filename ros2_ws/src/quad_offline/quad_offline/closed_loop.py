@@ -26,7 +26,7 @@ from quad_msgs_py.frames import yaw_through_quaternion
 from numba import njit, types
 
 from quad_msgs_py.jit import (CONTROLLER_SIGNATURE, EFFECT_SIGNATURE, F64, F64_2D, LAYOUT, TRAJECTORY_SIGNATURE,
-                              compiled, kernel, view1)
+                              compiled, view1)
 from quad_mrac.attitude_controllers import make_attitude_controller
 from quad_mrac.controller_workspace import (DELTA, NORMS, OUT, SENSED, SENSED_FORCE, SENSED_SPEEDS, THETA, X_REF,
                                             retune)
@@ -61,13 +61,9 @@ _SIGNATURE = types.UniTuple(types.int64, 2)(
     F64, F64, F64, types.UniTuple(F64_2D, len(SIGNALS)))  # reference, attitude command, measured, log
 
 
-@kernel
-def sense(sim_out: np.ndarray, force: float, speeds: float, sensed: np.ndarray) -> None:
-    """The simulator's outputs a controller reads (flags ``force``, ``speeds``) into its SENSED field."""
-    if force != 0.0:
-        sensed[SENSED_FORCE] = sim_out[OUT_SPECIFIC_FORCE]
-    if speeds != 0.0:
-        sensed[SENSED_SPEEDS] = sim_out[OUT_ROTOR_SPEEDS]
+# where the loop copies the simulator's sensor outputs into a controller's SENSED field
+FORCE_AT, SPEEDS_AT = SENSED_FORCE.start, SENSED_SPEEDS.start
+SIM_FORCE_AT, SIM_SPEEDS_AT = OUT_SPECIFIC_FORCE.start, OUT_ROTOR_SPEEDS.start
 
 
 def measured_flags(position: object, attitude: object) -> np.ndarray:
@@ -79,7 +75,8 @@ def measured_flags(position: object, attitude: object) -> np.ndarray:
 @njit(_SIGNATURE, cache=True, nogil=True)
 def lockstep(k0, k1, row0, decimation, dt, trajectory, traj_c, position, pos_buf, pos_lay, conv_c,
              attitude, att_buf, att_lay, mix_inv, mix_c, wrench, thrusts, speeds, effect, effect_c, effect_acts,
-             effect_wrench, odom, sim_state, sim_model, work, method, substeps, scratch, sim_out, ref, command, measured, log):
+             effect_wrench, odom, sim_state, sim_model, work, method, substeps, scratch, sim_out, ref, command, measured,
+             log):
     """Ticks k0 .. k1 - 1 (or until divergence); returns (next tick, plant_tick's cause).
 
     measured: which of the simulator's sensor outputs each controller reads, as the node decodes
@@ -92,6 +89,8 @@ def lockstep(k0, k1, row0, decimation, dt, trajectory, traj_c, position, pos_buf
     u, torque = view1(pos_buf, pos_lay, OUT), view1(att_buf, att_lay, OUT)
     theta = view1(pos_buf, pos_lay, THETA)
     pos_sensed, att_sensed = view1(pos_buf, pos_lay, SENSED), view1(att_buf, att_lay, SENSED)
+    pos_force, pos_speeds, att_force, att_speeds = (measured[0] != 0.0, measured[1] != 0.0, measured[2] != 0.0,
+                                                    measured[3] != 0.0)
     body = work[WORK_BODY]  # the true plant of the tick plant_tick integrates
     for k in range(k0, k1):
         t = k * dt
@@ -102,10 +101,22 @@ def lockstep(k0, k1, row0, decimation, dt, trajectory, traj_c, position, pos_buf
         if k % decimation == 0:
             trajectory(t, traj_c, ref)
             ref[S.REF_YAW] = yaw_through_quaternion(ref[S.REF_YAW])
-            sense(sim_out, measured[0], measured[1], pos_sensed)
+            # what the node decodes from /quad/imu, /quad/rotor_speeds (copied inline: a kernel call
+            # here cost the loop 0.2 us a tick)
+            if pos_force:
+                for i in range(3):
+                    pos_sensed[FORCE_AT + i] = sim_out[SIM_FORCE_AT + i]
+            if pos_speeds:
+                for i in range(4):
+                    pos_sensed[SPEEDS_AT + i] = sim_out[SIM_SPEEDS_AT + i]
             position(odom, ref, pos_buf, pos_lay)
             convert_attitude(u, odom[S.YAW], ref[S.REF_YAW], conv_c, command)
-        sense(sim_out, measured[2], measured[3], att_sensed)
+        if att_force:
+            for i in range(3):
+                att_sensed[FORCE_AT + i] = sim_out[SIM_FORCE_AT + i]
+        if att_speeds:
+            for i in range(4):
+                att_sensed[SPEEDS_AT + i] = sim_out[SIM_SPEEDS_AT + i]
         attitude(odom, command, att_buf, att_lay)
         motor_command(command[S.ATT_THRUST], torque, mix_inv, mix_c, wrench, thrusts, speeds)
         if effect_acts:

@@ -1,8 +1,8 @@
 """The ``attitude_controller`` node: (/quad/odom of tick k, /quad/attitude_cmd of the latest position
 tick) -> /quad/motor_cmd, then /quad/attitude/telemetry, stamped t_k.
 
-Every tick: torques = update(odom_k, command) (quad_mrac.attitude_controllers, ``mode``: mrac_nn |
-pid), then the rotor mixer (quad_mrac.motor_mixer: thrusts clamped to the rotor range, speeds).
+Every tick: torques = update(odom_k, command) (the ``mode`` of quad_mrac.attitude_controllers,
+docs/controllers.md), then the rotor mixer (quad_mrac.motor_mixer: thrusts clamped to the rotor range, speeds).
 On a position tick it waits for that tick's attitude command; between position ticks it holds the
 last one, as the offline runner does. A mode that measures the rotor speeds (indi) waits for
 /quad/rotor_speeds of the tick as well.
@@ -49,8 +49,8 @@ class AttitudeControllerNode(GraphNode):
         self._state, self._command = np.zeros(S.SIZE), np.zeros(S.ATT_SIZE)
         self._out = AttitudeOutbox()
         self._motor, self._telemetry = self.publisher(MOTOR_CMD), self.publisher(ATTITUDE_TELEMETRY)
-        self._measured = Measurements(self.controller.measures, self.controller.ws["sensed"])
         self.inputs = self.subscribe_ticks(self.schedule, self._tick, self.controller.measures)
+        self._measured = Measurements(self.inputs[2:], self.controller.ws["sensed"])  # after odometry, command
 
     def on_parameters(self, params: list[Any]) -> None:
         retune(self.controller, params[0])

@@ -3,9 +3,9 @@
 1 / ``markers_rate`` s of sim time the flown path and the reference on /quad/viz/path
 (quad_msgs_py.markers; output only).
 
-The law is quad_mrac.position_controllers (``mode``: baseline | case1 | case2 | l1_se3 | pid | pid_nn | se3):
-u_k = update(odom_k, r_k), on ticks k % (attitude_rate / position_rate) == 0, when both inputs of
-that stamp are here (and /quad/imu, /quad/rotor_speeds when the mode measures them: indi).
+The law is the ``mode`` of quad_mrac.position_controllers (docs/controllers.md): u_k =
+update(odom_k, r_k), on ticks k % (attitude_rate / position_rate) == 0, when both inputs of that
+stamp are here (and /quad/imu, /quad/rotor_speeds when the mode measures them: indi).
 
     python -m quad_mrac.nodes.position_controller_node --ros-args --params-file config/paper.yaml -p use_sim_time:=true
 """
@@ -52,8 +52,8 @@ class PositionControllerNode(GraphNode):
         self._accel, self._delta = self.publisher(ACCEL_CMD), self.publisher(DELTA_HAT)
         self._telemetry = self.publisher(MRAC_TELEMETRY)
         self._trail, self._markers = PathTrail(markers), self.publisher(PATH_MARKERS)
-        self._measured = Measurements(self.controller.measures, self.controller.ws["sensed"])
         self.inputs = self.subscribe_ticks(self.schedule, self._tick, self.controller.measures)
+        self._measured = Measurements(self.inputs[2:], self.controller.ws["sensed"])  # after odometry, reference
 
     def on_parameters(self, params: list[Any]) -> None:
         retune(self.controller, params[0])
