@@ -66,6 +66,18 @@ FORCE_AT, SPEEDS_AT = SENSED_FORCE.start, SENSED_SPEEDS.start
 SIM_FORCE_AT, SIM_SPEEDS_AT = OUT_SPECIFIC_FORCE.start, OUT_ROTOR_SPEEDS.start
 
 
+@njit(inline="always", cache=True, nogil=True)  # inlined: as a call it cost the loop 0.2 us a tick
+def sense(sim_out: np.ndarray, force: bool, speeds: bool, sensed: np.ndarray) -> None:
+    """What the node decodes from /quad/imu (``force``) and /quad/rotor_speeds (``speeds``): the
+    simulator's same outputs into a controller's SENSED field."""
+    if force:
+        for i in range(3):
+            sensed[FORCE_AT + i] = sim_out[SIM_FORCE_AT + i]
+    if speeds:
+        for i in range(4):
+            sensed[SPEEDS_AT + i] = sim_out[SIM_SPEEDS_AT + i]
+
+
 def measured_flags(position: object, attitude: object) -> np.ndarray:
     """The ``measured`` flags of :func:`lockstep`: (force, speeds) read by the position controller,
     then by the attitude controller (their classes' ``measures``)."""
@@ -101,22 +113,10 @@ def lockstep(k0, k1, row0, decimation, dt, trajectory, traj_c, position, pos_buf
         if k % decimation == 0:
             trajectory(t, traj_c, ref)
             ref[S.REF_YAW] = yaw_through_quaternion(ref[S.REF_YAW])
-            # what the node decodes from /quad/imu, /quad/rotor_speeds (copied inline: a kernel call
-            # here cost the loop 0.2 us a tick)
-            if pos_force:
-                for i in range(3):
-                    pos_sensed[FORCE_AT + i] = sim_out[SIM_FORCE_AT + i]
-            if pos_speeds:
-                for i in range(4):
-                    pos_sensed[SPEEDS_AT + i] = sim_out[SIM_SPEEDS_AT + i]
+            sense(sim_out, pos_force, pos_speeds, pos_sensed)
             position(odom, ref, pos_buf, pos_lay)
             convert_attitude(u, odom[S.YAW], ref[S.REF_YAW], conv_c, command)
-        if att_force:
-            for i in range(3):
-                att_sensed[FORCE_AT + i] = sim_out[SIM_FORCE_AT + i]
-        if att_speeds:
-            for i in range(4):
-                att_sensed[SPEEDS_AT + i] = sim_out[SIM_SPEEDS_AT + i]
+        sense(sim_out, att_force, att_speeds, att_sensed)
         attitude(odom, command, att_buf, att_lay)
         motor_command(command[S.ATT_THRUST], torque, mix_inv, mix_c, wrench, thrusts, speeds)
         if effect_acts:
