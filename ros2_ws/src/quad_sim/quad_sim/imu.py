@@ -40,12 +40,11 @@ def specific_force(state: np.ndarray, velocity_before: np.ndarray, dt: float, gr
     """The accelerometer's sample (3,) [m/s^2] into ``out``: R^T ((V - V_before) / dt + g e3) + bias
     + sigma * noise, R and V of ``state`` (the tick's end), ``velocity_before`` the world velocity
     at its start; then ``velocity_before`` holds V (the next tick's start)."""
-    v = np.empty(3)
-    inertial_velocity(state, v)
-    a0 = (v[0] - velocity_before[0]) / dt
-    a1 = (v[1] - velocity_before[1]) / dt
-    a2 = (v[2] - velocity_before[2]) / dt + gravity
+    inertial_velocity(state, out)  # V, until the sample replaces it
+    a0 = (out[0] - velocity_before[0]) / dt
+    a1 = (out[1] - velocity_before[1]) / dt
+    a2 = (out[2] - velocity_before[2]) / dt + gravity
+    velocity_before[:] = out
     e = rotation_entries(state[3], state[4], state[5])
     for i in range(3):  # R^T a: column i of R
         out[i] = e[i] * a0 + e[3 + i] * a1 + e[6 + i] * a2 + bias[i] + sigma[i] * noise[i]
-        velocity_before[i] = v[i]
