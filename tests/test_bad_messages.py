@@ -680,7 +680,10 @@ def test_a_replay_of_an_earlier_runs_handshake_with_the_same_token_neither_delay
         replay = node.create_publisher(DiagnosticStatus, GRAPH_STATUS.name, rclpy_qos(HANDSHAKE_QOS))  # only now
         probe = Probe(lease.id, token, tmp_path / "second")  # tick 0 waits until the replay reaches the graph
         second = Run(tmp_path / "second", "--duration", "0.3", "--domain-id", str(lease.id),
-                     "--set", f"simulator.expect_nodes=[{PROBE}]", "--set", "simulator.discovery_timeout=900", env=env)
+                     "--set", f"simulator.expect_nodes=[{PROBE}]", "--set", "simulator.discovery_timeout=900",
+                     # every node checks every replayed message: on a loaded machine the recorder
+                     # fell more than the default 10 s behind its first odometry (CI)
+                     "--set", "simulator.input_timeout=900", env=env)
         stop = threading.Event()
 
         def replaying() -> None:
