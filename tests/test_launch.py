@@ -19,10 +19,9 @@ from quad_msgs_py.topics import GRAPH_TOPICS, SIMULATOR
 from quad_mrac.attitude_controller_template import ATTITUDE_CONTROLLERS
 from quad_mrac.position_controller_template import POSITION_CONTROLLERS
 from quad_bag.reader import BagReader
-from quad_launcher.supervisor import PROGRESS_LINE
+from quad_launcher.supervisor import PROGRESS_LINE, WAITING_FOR_RECORDER, Progress
 from quad_launcher.domain import DomainLease
 from quad_launcher.graph import child_environment, composed_command, prepare
-from quad_launcher.supervisor import Progress
 from quad_run.paths import DEFAULT_CONFIG
 
 pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
@@ -339,11 +338,12 @@ class _Stream(io.StringIO):
         return self.tty
 
 
-def _feed(progress: Progress, n: int, messages: int) -> None:
+def _feed(progress: Progress, n: int, messages: int, held_from: int | None = None) -> None:
     for i in range(messages + 1):
         ticks = i * n // messages
+        held = int(held_from is not None and i >= held_from)
         progress.line("simulator", f"[simulator] progress t={ticks / 1000:.3f} t_end={n / 1000:.3f} ticks={ticks} "
-                                   f"n_ticks={n} rtf=2.50")
+                                   f"n_ticks={n} rtf=2.50 held={held}")
     progress.done()
 
 
@@ -353,6 +353,16 @@ def test_progress_is_one_line_every_10_percent_off_a_terminal_and_parseable():
     lines = stream.getvalue().splitlines()
     assert [int(PROGRESS_LINE.search(line)[1]) for line in lines] == [800 * k for k in range(11)]
     assert "\r" not in stream.getvalue()
+
+
+def test_progress_states_the_time_left_at_the_rate_so_far_and_when_it_waits_for_the_recorder():
+    stream = _Stream(tty=False)
+    _feed(Progress(stream, step=0), 8000, 8, held_from=8)  # the last message: held by the recorder
+    lines = stream.getvalue().splitlines()
+    assert lines[2].endswith("left 2 s")  # (8 - 2) s of sim time at 2.5x: 2.4 s of wall time
+    assert lines[0].endswith("left 3 s")  # 8 s / 2.5
+    assert lines[-1].endswith(f"left 0 s  {WAITING_FOR_RECORDER}")
+    assert not any(WAITING_FOR_RECORDER in line for line in lines[:-1])
 
 
 def test_progress_on_a_terminal_rewrites_one_line():
@@ -541,9 +551,8 @@ def test_a_live_change_from_a_client_is_recorded_at_its_tick_and_flies_again_off
 
 def test_a_paused_recorder_holds_the_simulator_back_and_the_bag_loses_nothing(tmp_path):
     """The recorder SIGSTOPped for a few seconds (a slow disk, a swapped-out process) while the graph
-    flies on: the simulator stops within RECORDER_WINDOW ticks of the bag and goes on once the
-    recorder does; the run ends done with every message in the bag. (The pause is pacing, not a
-    claim: on a loaded machine it is still more ticks than the window.)"""
+    flies on: the simulator stops within RECORDER_WINDOW ticks of the bag (its progress line says
+    so) and goes on once the recorder does; the run ends done with every message in the bag."""
     from quad_faults.run import Run
     # input_timeout: a guard against a recorder that is gone; a loaded machine's resumed recorder took
     # more than the default 10 s to take its 250-tick backlog (measured beside a second test suite)
@@ -553,8 +562,9 @@ def test_a_paused_recorder_holds_the_simulator_back_and_the_bag_loses_nothing(tm
     try:
         run.wait_for_tick(500)
         recorder = run.child("recorder")
+        run.held.clear()
         recorder.suspend()
-        time.sleep(4.0)
+        assert run.held.wait(timeout=900.0), run.stderr[-3000:]  # a hang guard only
     finally:
         if recorder is not None:
             recorder.resume()

@@ -22,7 +22,7 @@ import psutil
 
 from quad_launcher.graph import LAUNCH_COMMAND
 from quad_launcher.shm import ShmLedger, is_port
-from quad_launcher.supervisor import PROGRESS_LINE
+from quad_launcher.supervisor import PROGRESS_LINE, WAITING_FOR_RECORDER
 from quad_run.paths import ROOT
 
 _DOMAIN = re.compile(r"ROS_DOMAIN_ID=(\d+)")
@@ -45,6 +45,7 @@ class Run:
         self.domain: int | None = None
         self.ticks = 0
         self.rtf: list[tuple[float, int, float]] = []  # (wall s since start, ticks, rtf)
+        self.held = threading.Event()  # a progress line said the simulator waits for the recorder
         self.children: dict[int, str] = {}  # pid -> command line, as seen while it ran
         self.ended: float | None = None  # when the launcher was seen to exit, on psutil's create_time clock
         self.shm = ShmLedger()  # the FastDDS /dev/shm files its processes were seen with
@@ -65,6 +66,8 @@ class Run:
             if m := PROGRESS_LINE.search(line):
                 self.ticks = int(m[1])
                 self.rtf.append((time.monotonic() - self.started, self.ticks, float(m[3])))
+                if line.rstrip().endswith(WAITING_FOR_RECORDER):
+                    self.held.set()
 
     @property
     def stderr(self) -> str:

@@ -1,7 +1,7 @@
 """Child processes of a run: each in its own process group, output logged and forwarded, stopped
 with SIGINT, then SIGTERM, then SIGKILL, and no process left behind in any case.
 
-The simulator prints ``[simulator] progress t=... t_end=... ticks=... n_ticks=... rtf=...`` lines; the
+The simulator prints ``[simulator] progress t=... t_end=... ticks=... n_ticks=... rtf=... held=0|1`` lines; the
 supervisor turns them into one progress line on stderr (rewritten in place on a terminal, one line
 each 10 % of the run otherwise). Every node prints ``[<node>] lockstep running`` when the run
 starts; the supervisor keeps that to itself (it bounds the wait for an external simulator).
@@ -25,7 +25,7 @@ from quad_lockstep import handshake as hs
 
 JOINED = re.compile(r"^\[\w+\] " + re.escape(hs.JOINED) + "$")  # a node saw the run start (not shown)
 PROGRESS = re.compile(r"\[simulator\] progress t=(?P<t>\S+) t_end=(?P<t_end>\S+) ticks=(?P<ticks>\d+) "
-                      r"n_ticks=(?P<n>\d+) rtf=(?P<rtf>\S+)")
+                      r"n_ticks=(?P<n>\d+) rtf=(?P<rtf>\S+) held=(?P<held>[01])")
 
 
 class Child:
@@ -90,13 +90,23 @@ class Child:
 
 # the line Progress prints, off a terminal: ticks done (group 1), ticks in all (2), real-time factor (3)
 PROGRESS_LINE = re.compile(r"\[launch\] sim t = .* ticks (\d+)/(\d+)\s+real-time factor\s+(\S+)x")
+WAITING_FOR_RECORDER = "waiting for the recorder"  # the line's end while the bag is RECORDER_WINDOW ticks behind
+
+
+def time_left(t: float, t_end: float, rtf: float) -> str:
+    """The wall time the rest of the run takes at the real-time factor so far ("-" before it has one)."""
+    if rtf <= 0.0:
+        return "-"
+    left = max(t_end - t, 0.0) / rtf
+    return f"{left:.0f} s" if left < 120.0 else f"{left / 60.0:.0f} min"
 
 
 class Progress:
     """The run's progress line from the simulator's progress output (stderr): on a terminal one
     line rewritten in place; otherwise a line each time the run passes another ``step`` of its
     ticks (0.1: every 10 %; 0: every progress message), ``[launch] sim t = ... ticks K/N
-    real-time factor F x`` (:data:`PROGRESS_LINE`)."""
+    real-time factor F x  left L`` (:data:`PROGRESS_LINE`), ending in :data:`WAITING_FOR_RECORDER`
+    while the simulator waits for the bag."""
 
     def __init__(self, stream: TextIO = sys.stderr, step: float = 0.1) -> None:
         self.stream = stream
@@ -104,6 +114,7 @@ class Progress:
         self.step = step
         self.last: dict[str, float] = {}
         self._printed = -1  # the last step printed (not on a terminal)
+        self._held = "0"  # whether the last line printed said the simulator waits for the recorder
         self._lock = threading.Lock()
         self.started = threading.Event()  # a node saw the simulator start tick 0
 
@@ -121,14 +132,16 @@ class Progress:
             t, t_end, ticks, n, rtf = float(m["t"]), float(m["t_end"]), int(m["ticks"]), int(m["n"]), float(m["rtf"])
             self.last = {"t": t, "ticks": ticks, "n_ticks": n, "rtf": rtf}
             text = (f"[launch] sim t = {t:7.2f} / {t_end:.2f} s  ticks {ticks}/{n}  "
-                    f"real-time factor {rtf:5.2f}x")
+                    f"real-time factor {rtf:5.2f}x  left {time_left(t, t_end, rtf)}")
+            if m["held"] == "1":
+                text += f"  {WAITING_FOR_RECORDER}"
             if self.tty:
                 self.stream.write(f"\r\033[K{text}")
             else:
                 reached = int(ticks / n / self.step + 1e-9) if self.step > 0 and n > 0 else ticks
-                if reached <= self._printed:
+                if reached <= self._printed and m["held"] == self._held:
                     return
-                self._printed = reached
+                self._printed, self._held = reached, m["held"]
                 self.stream.write(f"{text}\n")
             self.stream.flush()
 

@@ -286,7 +286,8 @@ class SimulatorNode(GraphNode):
 
     def _print_progress(self, run: RunStatus) -> None:
         print(f"[simulator] progress t={run.t:.3f} t_end={self.sim.n_ticks * self.sim.tick_dt:.3f} "
-              f"ticks={run.ticks} n_ticks={self.sim.n_ticks} rtf={run.rtf:.3f}", file=sys.stderr, flush=True)
+              f"ticks={run.ticks} n_ticks={self.sim.n_ticks} rtf={run.rtf:.3f} held={int(self.held)}",
+              file=sys.stderr, flush=True)
 
     def signed(self, msg: Any) -> Any:
         """A DiagnosticArray with every status signed with the run's token."""
