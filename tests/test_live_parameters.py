@@ -60,7 +60,10 @@ def live_variants(params):
     for name, (f, typ) in leaf_fields(type(params)).items():
         if is_live(f):
             old = flatten(params)[name]
-            value = [v * 1.5 + 0.25 for v in old] if isinstance(old, (list, tuple)) else old * 1.5 + 0.25
+            if "choices" in f.metadata:  # another of its choices (nn.leakage)
+                value = next(c for c in f.metadata["choices"] if c != old)
+            else:
+                value = [v * 1.5 + 0.25 for v in old] if isinstance(old, (list, tuple)) else old * 1.5 + 0.25
             (changed,) = apply_changes((type(params),), [params], {name: value}, "node")
             yield name, changed
 

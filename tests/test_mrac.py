@@ -5,7 +5,7 @@ import pytest
 from quad_mrac.mrac_design import baseline_gains, double_integrator, lyapunov_p
 from quad_mrac.mrac_law import (ADAPT_THETA, NN_INPUTS_WITH_CONTROL, MracSetup, adapt_gains,
                                 error_projection, linear_baseline, mrac_step, mrac_workspace)
-from quad_mrac.neural_network import adapt, hidden_layer, initial_weights, output_layer
+from quad_mrac.neural_network import adapt, hidden_layer, initial_weights, output_layer, project_columns
 from quad_mrac.position_controller_template import (AdaptiveBaselineParams, NeuralNetworkParams,
                                                     ReferenceModelParams)
 from quad_mrac.reference_model import linear_step, reference_model_matrices
@@ -64,22 +64,79 @@ def test_output_layer_is_w_transpose_sigma():
     np.testing.assert_allclose(out, w.T @ s, rtol=1e-12)
 
 
-def test_adaptive_laws_21_against_their_matrix_form():
-    rng = np.random.default_rng(3)
-    n_in, n_h = 13, 7
+def _law_case(seed: int = 3, n_in: int = 13, n_h: int = 7):
+    """Random weights, input and e'PB, with the hidden layer evaluated."""
+    rng = np.random.default_rng(seed)
     v, w = rng.normal(size=(n_in, n_h)) * 0.3, rng.normal(size=(n_h + 1, 3))
-    x = rng.normal(size=n_in)
-    epb = rng.normal(size=3)
-    gv, gw, sv, sw, dt = 0.7, 10.0, 1e-3, 2e-3, 1e-3
-    z, s, ds, g = np.zeros(n_h), np.zeros(n_h + 1), np.zeros(n_h), np.zeros(n_h)
+    x, epb = rng.normal(size=n_in), rng.normal(size=3)
+    z, s, ds = np.zeros(n_h), np.zeros(n_h + 1), np.zeros(n_h)
     hidden_layer(v, x, z, s, ds)
-    sdot = np.vstack([np.zeros(n_h), np.diag(ds)])  # (N2+1, N2), bias row zero
-    v_dot = gv * (np.outer(x, epb @ w.T @ sdot) - sv * v)
-    w_dot = gw * (np.outer(s - sdot @ (v.T @ x), epb) - sw * w)
-    v_new, w_new = v + dt * v_dot, w + dt * w_dot
-    adapt(v, w, x, z, s, ds, epb, gv, gw, sv, sw, dt, g)
+    return v, w, x, z, s, ds, epb
+
+
+def _adapt(v, w, x, z, s, ds, epb, gv, gw, sv, sw, dt, e_modification=0.0, w_bound=0.0, v_bound=0.0, epsilon=0.1):
+    adapt(v, w, x, z, s, ds, epb, gv, gw, sv, sw, e_modification, w_bound, v_bound, epsilon, dt,
+          np.zeros(z.shape), np.zeros(w.shape), np.zeros(v.shape))
+
+
+def _matrix_rates(v, w, x, s, ds, epb, sv, sw):
+    """(21) in matrix form, without the gains: (V', W') / (Gamma_v, Gamma_w)."""
+    sdot = np.vstack([np.zeros(len(ds)), np.diag(ds)])  # (N2+1, N2), bias row zero
+    return np.outer(x, epb @ w.T @ sdot) - sv * v, np.outer(s - sdot @ (v.T @ x), epb) - sw * w
+
+
+def test_adaptive_laws_21_against_their_matrix_form():
+    v, w, x, z, s, ds, epb = _law_case()
+    gv, gw, sv, sw, dt = 0.7, 10.0, 1e-3, 2e-3, 1e-3
+    v_dot, w_dot = _matrix_rates(v, w, x, s, ds, epb, sv, sw)
+    v_new, w_new = v + dt * gv * v_dot, w + dt * gw * w_dot
+    _adapt(v, w, x, z, s, ds, epb, gv, gw, sv, sw, dt)
     np.testing.assert_allclose(v, v_new, rtol=1e-12, atol=1e-15)
     np.testing.assert_allclose(w, w_new, rtol=1e-12, atol=1e-15)
+
+
+def test_e_modification_scales_both_leaks_by_the_size_of_e_p_b():
+    v, w, x, z, s, ds, epb = _law_case(seed=4)
+    gv, gw, sv, sw, dt = 0.7, 10.0, 0.3, 0.2, 1e-3
+    size = np.linalg.norm(epb)
+    v_dot, w_dot = _matrix_rates(v, w, x, s, ds, epb, sv * size, sw * size)
+    v_new, w_new = v + dt * gv * v_dot, w + dt * gw * w_dot
+    _adapt(v, w, x, z, s, ds, epb, gv, gw, sv, sw, dt, e_modification=1.0)
+    np.testing.assert_allclose(v, v_new, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(w, w_new, rtol=1e-12, atol=1e-15)
+
+
+def test_projection_removes_the_outward_part_of_the_rate_on_the_bound_and_nothing_inside():
+    rng = np.random.default_rng(5)
+    eps = 0.1
+    theta = rng.normal(size=(6, 3))
+    norms = np.linalg.norm(theta, axis=0)
+    bounds = norms * np.array([1.0, np.sqrt(1.0 + eps) * 1.01, 1.0])  # column 1 inside the boundary layer
+    rate = rng.normal(size=(6, 3))
+    rate[:, 2] = -theta[:, 2]  # column 2 points inward
+    rate[:, 0] += theta[:, 0] * (1.0 - theta[:, 0] @ rate[:, 0] / norms[0] ** 2)  # and column 0 outward
+    for k in range(3):
+        projected = rate.copy()
+        project_columns(theta[:, k:k + 1], projected[:, k:k + 1], bounds[k], eps)
+        if k == 0:  # on the bound f = 1: Proj = y - c (c'y) / |c|^2, tangent to the sphere
+            c, y = theta[:, 0], rate[:, 0]
+            np.testing.assert_allclose(projected[:, 0], y - c * (c @ y) / (c @ c), rtol=1e-12, atol=1e-14)
+            assert abs(c @ projected[:, 0]) < 1e-12 and c @ y > 0.1
+        else:
+            np.testing.assert_array_equal(projected[:, k], rate[:, k])
+
+
+def test_projection_holds_every_column_of_w_within_its_bound_under_a_constant_error():
+    v, w, x, z, s, ds, epb = _law_case(seed=6)
+    w[:] = 0.0
+    free_w = w.copy()
+    for _ in range(20_000):  # 20 s at 1 kHz with no leak: W grows without end unless projected
+        hidden_layer(v, x, z, s, ds)
+        _adapt(v, w, x, z, s, ds, epb, 0.0, 10.0, 0.0, 0.0, 1e-3, w_bound=2.0)
+        _adapt(v, free_w, x, z, s, ds, epb, 0.0, 10.0, 0.0, 0.0, 1e-3)
+    columns = np.linalg.norm(w, axis=0)
+    assert np.all(columns <= 2.0 * (1.0 + 1e-3)) and np.all(columns > 2.0 / np.sqrt(1.1))
+    assert np.all(np.linalg.norm(free_w, axis=0) > 10.0)
 
 
 def test_case2_gain_law_and_its_printed_sigma_sign():

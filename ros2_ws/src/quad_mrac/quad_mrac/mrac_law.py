@@ -3,7 +3,8 @@
 Per step k (all with the values of step k, then integrated to k+1 by forward Euler):
 e_ref = x_p - x_ref; u_base = theta' omega, omega = [x_p; r] (theta = [k_x k_r]' fixed: (17),
 adjusted by (22): (18)) or a given u_base (PID + NN); Delta_hat = W' sigma(V' x_nn) (13);
-u = u_base - Delta_hat (11); W, V by (21)/(22); theta by (22); x_ref by (12).
+u = u_base - Delta_hat (11); W, V by (21)/(22) (with our options: e-modification, projection);
+theta by (22); x_ref by (12).
 """
 from __future__ import annotations
 
@@ -34,6 +35,8 @@ Z = MRAC.field("z")  # (N2,): hidden pre-activations
 S = MRAC.field("s")  # (N2 + 1,): sigma(z) with the bias
 DS = MRAC.field("ds")  # (N2,): sigma'(z)
 G = MRAC.field("g")  # (N2,): scratch of the V law
+W_RATE = MRAC.field("w_rate")  # (N2 + 1, n): scratch, W's rate of (21)/(22)
+V_RATE = MRAC.field("v_rate")  # (N1 + 1, N2): scratch, V's rate
 EPB = MRAC.field("epb")  # (n,): e' P B
 SCRATCH = MRAC.field("scratch")  # (2n,)
 GAINS = MRAC.field("gains")  # (N_GAINS,): the entries below
@@ -48,8 +51,8 @@ NN_INPUTS_WITH_CONTROL = 12  # N1 of Case I: u_x, u_y, u_z, roll, pitch, yaw, u,
 NN_INPUTS_WITHOUT_CONTROL = 9  # N1 of Case II
 # GAINS entries (flags are 0.0 / 1.0)
 DT, GAMMA_V, GAMMA_W, SIGMA_V, SIGMA_W, GAMMA_THETA, SIGMA_THETA, USE_NN, ADAPT_THETA, \
-    EXTERNAL_BASELINE, NN_SEES_CONTROL = range(11)
-N_GAINS = 11
+    EXTERNAL_BASELINE, NN_SEES_CONTROL, E_MODIFICATION, W_BOUND, V_BOUND, PROJECTION_EPSILON = range(15)
+N_GAINS = 15
 
 
 @kernel
@@ -118,8 +121,9 @@ def mrac_step(buf: np.ndarray, lay: np.ndarray) -> None:
         z, s, ds = view1(buf, lay, Z), view1(buf, lay, S), view1(buf, lay, DS)
         hidden_layer(v, x_nn, z, s, ds)
         output_layer(w, s, delta)
-        adapt(v, w, x_nn, z, s, ds, epb, gains[GAMMA_V], gains[GAMMA_W], gains[SIGMA_V],
-              gains[SIGMA_W], gains[DT], view1(buf, lay, G))
+        adapt(v, w, x_nn, z, s, ds, epb, gains[GAMMA_V], gains[GAMMA_W], gains[SIGMA_V], gains[SIGMA_W],
+              gains[E_MODIFICATION], gains[W_BOUND], gains[V_BOUND], gains[PROJECTION_EPSILON], gains[DT],
+              view1(buf, lay, G), view2(buf, lay, W_RATE), view2(buf, lay, V_RATE))
         norms = view1(buf, lay, NORMS)
         norms[0] = np.sqrt(np.sum(w * w))
         norms[1] = np.sqrt(np.sum(v * v))
@@ -166,6 +170,8 @@ def mrac_workspace(setup: MracSetup, fields: Fields = MRAC, extra: dict | None =
     gains = np.zeros(N_GAINS)
     gains[[DT, GAMMA_V, GAMMA_W, SIGMA_V, SIGMA_W]] = setup.dt, nnp.gamma_v, nnp.gamma_w, nnp.sigma_v, nnp.sigma_w
     gains[[GAMMA_THETA, SIGMA_THETA]] = c2p.gamma_theta, sigma_theta
+    gains[[E_MODIFICATION, W_BOUND, V_BOUND, PROJECTION_EPSILON]] = (nnp.leakage == "e", nnp.w_bound, nnp.v_bound,
+                                                                     nnp.projection_epsilon)
     gains[USE_NN] = setup.nn is not None
     gains[ADAPT_THETA] = c2 is not None
     gains[EXTERNAL_BASELINE] = setup.external_baseline
@@ -177,6 +183,7 @@ def mrac_workspace(setup: MracSetup, fields: Fields = MRAC, extra: dict | None =
         "b_ref": (b_ref.shape, b_ref), "p": (p.shape, p), "b_sgn": (b_p.shape, b_p),
         "v": (v0.shape, v0), "w": (w0.shape, w0), "x_nn": (x_nn0.shape, x_nn0),
         "z": ((h,), None), "s": ((h + 1,), None), "ds": ((h,), None), "g": ((h,), None),
+        "w_rate": (w0.shape, None), "v_rate": (v0.shape, None),
         "epb": ((n,), None), "scratch": ((2 * n,), None), "gains": (gains.shape, gains),
         "u_base": ((n,), None), "u": ((n,), None), "x_ref_next": ((2 * n,), None),
         "started": ((1,), None), **(extra or {})})

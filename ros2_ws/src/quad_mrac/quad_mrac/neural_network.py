@@ -49,31 +49,71 @@ def output_layer(w: np.ndarray, s: np.ndarray, out: np.ndarray) -> None:
 
 
 @kernel
+def project_columns(theta: np.ndarray, rate: np.ndarray, bound: float, epsilon: float) -> None:
+    """The projection operator of Lavretsky and Wise (2013, eq 11.29) on every column of ``rate``
+    (the law's d theta/dt, in place), for Gamma = gamma I: with the convex
+    f(c) = ((1 + eps) |c|^2 - bound^2) / (eps bound^2) of the column c of theta and grad f ~ c,
+    Proj(c, y) = y - c (c'y) f(c) / |c|^2 where f(c) > 0 and c'y > 0, else y. Then |c| <= bound."""
+    n_rows, n_cols = theta.shape
+    limit = bound * bound
+    for k in range(n_cols):
+        norm, along = 0.0, 0.0
+        for i in range(n_rows):
+            norm += theta[i, k] * theta[i, k]
+            along += theta[i, k] * rate[i, k]
+        f = ((1.0 + epsilon) * norm - limit) / (epsilon * limit)
+        if f > 0.0 and along > 0.0:
+            scale = along * f / norm
+            for i in range(n_rows):
+                rate[i, k] -= scale * theta[i, k]
+
+
+@kernel
 def adapt(v: np.ndarray, w: np.ndarray, x_nn: np.ndarray, z: np.ndarray, s: np.ndarray,
           ds: np.ndarray, epb: np.ndarray, gamma_v: float, gamma_w: float, sigma_v: float,
-          sigma_w: float, dt: float, g: np.ndarray) -> None:
+          sigma_w: float, e_modification: float, w_bound: float, v_bound: float, epsilon: float,
+          dt: float, g: np.ndarray, w_rate: np.ndarray, v_rate: np.ndarray) -> None:
     """One forward-Euler step of the laws (21) (with B_p) or (22) (with B_sgn), in place.
 
     epb = e_ref' P B (row, N3). V' = Gamma_v [x_nn epb W' sigma-dot - sigma_v V];
     W' = Gamma_w [(sigma - sigma-dot V' x_nn) epb - sigma_w W]. Both use the weights before the step.
-    g: scratch (N2,).
+    Ours, by parameter: e_modification != 0 scales both leaks by |epb| (Narendra and Annaswamy);
+    a bound > 0 projects that matrix's rate (project_columns). g: scratch (N2,); w_rate, v_rate:
+    scratch of W's and V's shapes.
     """
     n_in, n_hidden = v.shape
     n_out = w.shape[1]
+    if e_modification != 0.0:
+        size = 0.0
+        for k in range(n_out):
+            size += epb[k] * epb[k]
+        size = math.sqrt(size)
+        sigma_w *= size
+        sigma_v *= size
     for j in range(n_hidden):  # g = (epb W' sigma-dot)_j, with the pre-step W
         acc = 0.0
         for k in range(n_out):
             acc += epb[k] * w[j + 1, k]
         g[j] = acc * ds[j]
     for k in range(n_out):  # bias row: sigma_0 = 1, sigma-dot row 0 = 0
-        w[0, k] += dt * gamma_w * (epb[k] - sigma_w * w[0, k])
+        w_rate[0, k] = epb[k] - sigma_w * w[0, k]
     for j in range(n_hidden):
         a = s[j + 1] - ds[j] * z[j]
         for k in range(n_out):
-            w[j + 1, k] += dt * gamma_w * (a * epb[k] - sigma_w * w[j + 1, k])
+            w_rate[j + 1, k] = a * epb[k] - sigma_w * w[j + 1, k]
     for i in range(n_in):
         for j in range(n_hidden):
-            v[i, j] += dt * gamma_v * (x_nn[i] * g[j] - sigma_v * v[i, j])
+            v_rate[i, j] = x_nn[i] * g[j] - sigma_v * v[i, j]
+    if w_bound > 0.0:
+        project_columns(w, w_rate, w_bound, epsilon)
+    if v_bound > 0.0:
+        project_columns(v, v_rate, v_bound, epsilon)
+    for j in range(n_hidden + 1):
+        for k in range(n_out):
+            w[j, k] += dt * gamma_w * w_rate[j, k]
+    for i in range(n_in):
+        for j in range(n_hidden):
+            v[i, j] += dt * gamma_v * v_rate[i, j]
 
 
 def initial_weights(n_inputs: int, n_outputs: int,

@@ -43,6 +43,17 @@ class NeuralNetworkParams:
     init: str = spec("zeros", choices=("zeros", "random"))
     init_scale: float = spec(0.1, minimum=0.0, unit="-")  # half-width of the random initial weights
     seed: int = spec(0, minimum=0, unit="-")  # seed of the random initial weights
+    # Leakage of (21)/(22): "sigma", the article's sigma-modification (-sigma W); "e", the
+    # e-modification of Narendra and Annaswamy (1987), -sigma |e'PB| W: it leaks only while the
+    # tracking error is large, so it does not pull the weights off once the error is small.
+    leakage: str = spec("sigma", choices=("sigma", "e"), live=True)
+    # The projection operator of Lavretsky and Wise (Robust and Adaptive Control, 2013, sec. 11.4)
+    # on every column of W and of V: keeps |column| <= its bound; 0: off (the article).
+    w_bound: float = spec(0.0, minimum=0.0, unit="-", live=True)
+    v_bound: float = spec(0.0, minimum=0.0, unit="-", live=True)
+    # epsilon of the projection's convex function f: the boundary layer where it bends the law
+    # begins at |column| = bound / sqrt(1 + epsilon)
+    projection_epsilon: float = spec(0.1, exclusive_minimum=0.0, unit="-", live=True)
 
 
 @dataclass
