@@ -20,6 +20,7 @@ setup(
         'console_scripts': [
             'quad-reproduce = quad_studies.reproduction.__main__:main',
             'quad-relaxed-hover = quad_studies.relaxed_hover:main',
+            'quad-learning = quad_studies.learning:main',
             'quad-robustness = quad_studies.robustness.__main__:main',
             'quad-sweep = quad_studies.cli.sweep:main',
             'quad-tune = quad_studies.cli.tune:main',

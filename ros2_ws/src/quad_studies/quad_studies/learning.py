@@ -1,0 +1,148 @@
+"""Does the NN learn Delta? The learning options of the NN compensator (13) flown side by side on the
+eight of config/paper_T10.yaml (case1) and on every plant preset (docs/learning.md; ours).
+
+For each option, from the offline runner's series and the position loop's final weights:
+- R^2 of Delta_hat against Delta_ideal = a_true - u (eq 9) per axis, on the eight before the payload
+  drop (5 s to the mass step) and after it (to 65 s);
+- how far the weights moved, |V - V(0)| and |W - W(0)| (Frobenius);
+- the tracking RMS of |p - r| over the eight (metrics.json's tracking.position_rms);
+- on each plant preset, the share of the disturbance the preset adds that the NN takes up
+  (quad_studies.robustness.coverage.added, against the calm flight of the same option).
+A random preset (Dryden, sensor noise) is flown with its own seed: one draw, not a spread.
+"""
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+
+import numpy as np
+
+from quad_msgs_py.parameters import ScheduledChange
+from quad_mrac.neural_network import initial_weights
+from quad_offline.analysis.metrics import XY_WINDOW, run_metrics
+from quad_offline.analysis.stats import r_squared
+from quad_offline.closed_loop import ClosedLoop
+from quad_run.paths import DOCS_DIR
+from quad_run.run_config import load_run_config
+from quad_studies.doc_blocks import fmt, table, write_or_check
+from quad_studies.robustness import coverage, flights
+from quad_studies.robustness.presets import CALM, Preset, discover
+
+DOC = "learning.md"
+NN = "position_controller.nn"
+
+
+@dataclass(frozen=True)
+class Option:
+    """One way of adapting the NN: its overrides on top of case1 (and live changes of the position
+    controller at a simulated time), and where it comes from."""
+    name: str
+    source: str
+    overrides: tuple[str, ...]
+    changes: tuple[ScheduledChange, ...] = ()
+
+
+PROJECTED = (f"{NN}.w_bound=10.0", f"{NN}.v_bound=10.0")
+OPTIONS = (
+    Option("article", "the article: V(0) = W(0) = 0, sigma-modification, Gamma_w = 10", ()),
+    Option("random V(0), W(0)", "ours: symmetry-breaking initial weights (+-0.1)", (f"{NN}.init=random",)),
+    Option("e-modification", "Narendra and Annaswamy 1987, with the article's sigma", (f"{NN}.leakage=e",)),
+    Option("projection", "Lavretsky and Wise 2013: every column within 10, no sigma",
+           (*PROJECTED, f"{NN}.sigma_w=0.0", f"{NN}.sigma_v=0.0")),
+    Option("Gamma_w = 100", "ours: the article's law adapting 10 times faster", (f"{NN}.gamma_w=100",)),
+    Option("Gamma_w = 100, e-mod.", "ours: the same with the e-modification",
+           (f"{NN}.gamma_w=100", f"{NN}.leakage=e")),
+    Option("learning V", "ours: random V(0), W(0), Gamma_v = 1, Gamma_w = 50, projection",
+           (f"{NN}.init=random", f"{NN}.gamma_v=1.0", f"{NN}.gamma_w=50", *PROJECTED)),
+    Option("Gamma_w = 100 from 5 s", "ours: the article's law through the take-off, then 10 times faster", (),
+           (ScheduledChange(5.0, "position_controller", "nn.gamma_w", 100.0),)),
+    Option("Gamma_w = 200", "ours: faster still", (f"{NN}.gamma_w=200",)),
+)
+
+
+@dataclass
+class Flight(flights.Flight):
+    """A robustness flight (its ``experiment`` is the option's name) with how far the weights moved."""
+    moved: tuple[float, float]  # |V - V(0)|, |W - W(0)| at the end of the flight
+
+
+def fly(preset: Preset, option: Option, frozen_at: float | None = None) -> Flight:
+    """case1 with the option's overrides on the preset, through the closed loop of scripts/simulate.py;
+    with ``frozen_at``, both adaptive gains set to 0 at that time (the weights held from then on)."""
+    freeze = () if frozen_at is None else tuple(ScheduledChange(frozen_at, "position_controller", f"nn.{gain}", 0.0)
+                                                for gain in ("gamma_w", "gamma_v"))
+    cfg = load_run_config(list(preset.files), ["position_controller.mode=case1", *option.overrides],
+                          schedule=(*option.changes, *freeze))
+    loop = ClosedLoop(cfg)
+    result = loop.run()
+    ws = loop.position.ws
+    v0, w0 = initial_weights(ws["v"].shape[0] - 1, ws["w"].shape[1], cfg.position_controller.nn)
+    moved = float(np.linalg.norm(ws["v"] - v0)), float(np.linalg.norm(ws["w"] - w0))
+    metrics = run_metrics(result.series, cfg, result.status, result.reason, result.wall_s)
+    return Flight(preset, option.name, cfg, result.series, metrics, moved)
+
+
+def axis_r_squared(f: Flight, lo: float, hi: float) -> list[float | None]:
+    """R^2 of Delta_hat against Delta_ideal on X and Y over [lo, hi) (None: the flight ended before)."""
+    w = f.mask(lo, hi)
+    if w.sum() * f.dt < coverage.MIN_WINDOW:
+        return [None, None]
+    return [r_squared(f.series.delta_hat[w, a], f.series.delta_ideal[w, a]) for a in range(2)]
+
+
+FROZEN_AT = 25.0  # [s] when the frozen flight's weights stop adapting: ten seconds before the mass step
+
+
+def calm_table(flown: list[Flight], frozen: list[Flight]) -> str:
+    """The calm eight per option, and the same flight with its weights held from FROZEN_AT: the R^2 a
+    function of the NN's inputs keeps, against what an estimate that only follows Delta in time keeps."""
+    drop = flown[0].cfg.simulator.scenario.event_time[0]
+    rows = []
+    for f, held in zip(flown, frozen):
+        before, after = axis_r_squared(f, XY_WINDOW[0], drop), axis_r_squared(f, drop, XY_WINDOW[1])
+        rows.append([f.experiment, *(fmt(x, ".2f") for x in (*before, *after)), fmt(f.moved[0], ".3g"),
+                     fmt(f.moved[1], ".3g"), fmt(f.metrics["tracking.position_rms"], ".3f"), f.metrics["status"],
+                     " / ".join(fmt(x, ".2f") for x in axis_r_squared(held, FROZEN_AT, drop))])
+    return table(["option", f"R^2 X before {drop:g} s", "R^2 Y before", "R^2 X after", "R^2 Y after",
+                  "‖V - V(0)‖", "‖W - W(0)‖", "tracking RMS [m]", "status",
+                  f"R^2 X / Y, weights held from {FROZEN_AT:g} s ({FROZEN_AT:g}-{drop:g} s)"], rows)
+
+
+def presets_table(by_option: dict[str, list[Flight]]) -> str:
+    """Options as rows, plant presets as columns: the share of the added disturbance taken up."""
+    names = [f.preset.name for f in next(iter(by_option.values()))[1:]]
+    rows = []
+    for option, flown in by_option.items():
+        calm, cells = flown[0], []
+        for f in flown[1:]:
+            added = coverage.added(f, calm)
+            share = "-" if added is None else f"{100 * added[1]:.0f} %"
+            cells.append(share if f.done else f"{share} (failed at {f.series.t[-1]:.1f} s)")
+        rows.append([option, *cells])
+    return table(["option", *names], rows)
+
+
+def options_table() -> str:
+    def settings(o: Option) -> str:
+        changes = [f"`--set-at {c.time:g} {c.node}.{c.name}={c.value:g}`" for c in o.changes]
+        return " ".join([*(f"`--set {x}`" for x in o.overrides), *changes]) or "-"
+    return table(["option", "source", "settings (on case1)"], [[o.name, o.source, settings(o)] for o in OPTIONS])
+
+
+def fly_all() -> tuple[dict[str, list[Flight]], list[Flight]]:
+    """Every option on calm and every plant preset (calm first), and on calm frozen at FROZEN_AT."""
+    presets = [p for p in discover() if not p.trajectory]
+    assert presets[0].name == CALM
+    return ({o.name: [fly(p, o) for p in presets] for o in OPTIONS},
+            [fly(presets[0], o, frozen_at=FROZEN_AT) for o in OPTIONS])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Write (or with --check, compare) the tables of docs/learning.md."""
+    ap = argparse.ArgumentParser(description=main.__doc__)
+    ap.add_argument("--check", action="store_true", help="fail if the doc's tables are out of date")
+    args = ap.parse_args(argv)
+    flown, frozen = fly_all()
+    blocks = {"options": options_table(), "calm": calm_table([fs[0] for fs in flown.values()], frozen),
+              "presets": presets_table(flown)}
+    return write_or_check(DOCS_DIR / DOC, blocks, "learning", "scripts/learning.py", args.check)
