@@ -79,7 +79,7 @@ def adapt(v: np.ndarray, w: np.ndarray, x_nn: np.ndarray, z: np.ndarray, s: np.n
     W' = Gamma_w [(sigma - sigma-dot V' x_nn) epb - sigma_w W]. Both use the weights before the step.
     Ours, by parameter: e_modification != 0 scales both leaks by |epb| (Narendra and Annaswamy);
     a bound > 0 projects that matrix's rate (project_columns). g: scratch (N2,); w_rate, v_rate:
-    scratch of W's and V's shapes.
+    scratch of W's and V's shapes, where a bound is on (else each weight steps in the one pass).
     """
     n_in, n_hidden = v.shape
     n_out = w.shape[1]
@@ -95,25 +95,33 @@ def adapt(v: np.ndarray, w: np.ndarray, x_nn: np.ndarray, z: np.ndarray, s: np.n
         for k in range(n_out):
             acc += epb[k] * w[j + 1, k]
         g[j] = acc * ds[j]
-    for k in range(n_out):  # bias row: sigma_0 = 1, sigma-dot row 0 = 0
-        w_rate[0, k] = epb[k] - sigma_w * w[0, k]
-    for j in range(n_hidden):
-        a = s[j + 1] - ds[j] * z[j]
+    projected = w_bound > 0.0 or v_bound > 0.0  # the rates go through scratch; else each weight steps at once
+    for j in range(n_hidden + 1):  # bias row j = 0: sigma_0 = 1, sigma-dot row 0 = 0
+        a = 1.0 if j == 0 else s[j] - ds[j - 1] * z[j - 1]
         for k in range(n_out):
-            w_rate[j + 1, k] = a * epb[k] - sigma_w * w[j + 1, k]
+            rate = a * epb[k] - sigma_w * w[j, k]
+            if projected:
+                w_rate[j, k] = rate
+            else:
+                w[j, k] += dt * gamma_w * rate
     for i in range(n_in):
         for j in range(n_hidden):
-            v_rate[i, j] = x_nn[i] * g[j] - sigma_v * v[i, j]
-    if w_bound > 0.0:
-        project_columns(w, w_rate, w_bound, epsilon)
-    if v_bound > 0.0:
-        project_columns(v, v_rate, v_bound, epsilon)
-    for j in range(n_hidden + 1):
-        for k in range(n_out):
-            w[j, k] += dt * gamma_w * w_rate[j, k]
-    for i in range(n_in):
-        for j in range(n_hidden):
-            v[i, j] += dt * gamma_v * v_rate[i, j]
+            rate = x_nn[i] * g[j] - sigma_v * v[i, j]
+            if projected:
+                v_rate[i, j] = rate
+            else:
+                v[i, j] += dt * gamma_v * rate
+    if projected:
+        if w_bound > 0.0:
+            project_columns(w, w_rate, w_bound, epsilon)
+        if v_bound > 0.0:
+            project_columns(v, v_rate, v_bound, epsilon)
+        for j in range(n_hidden + 1):
+            for k in range(n_out):
+                w[j, k] += dt * gamma_w * w_rate[j, k]
+        for i in range(n_in):
+            for j in range(n_hidden):
+                v[i, j] += dt * gamma_v * v_rate[i, j]
 
 
 def initial_weights(n_inputs: int, n_outputs: int,
