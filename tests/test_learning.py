@@ -4,6 +4,7 @@ import re
 import numpy as np
 import pytest
 
+from conftest import flown_against_offline, refusal
 from quad_offline.closed_loop import ClosedLoop
 from quad_run.paths import DOCS_DIR
 from quad_run.run_config import load_run_config
@@ -68,3 +69,32 @@ def test_the_pages_table_of_options_is_the_studys():
     doc = (DOCS_DIR / learning.DOC).read_text()
     block = re.search(r"<!-- BEGIN learning:options -->\n(.*?)\n<!-- END learning:options -->", doc, re.S)
     assert block is not None and block[1] == learning.options_table()
+
+
+def test_concurrent_learning_learns_delta_as_a_function_its_held_weights_keep_r2_above_0_9(calm):
+    """The one option whose weights, held, still predict Delta_ideal: a fit of W to recorded data."""
+    held = learning.fly(calm, OPTIONS["concurrent, gamma_c = 0.1"], frozen_at=learning.FROZEN_AT)
+    drop = held.cfg.simulator.scenario.event_time[0]
+    assert min(learning.axis_r_squared(held, learning.FROZEN_AT, drop)) > 0.9
+
+
+CONCURRENT = ["simulator.imu.publish=true", "position_controller.nn.init=random", "position_controller.nn.concurrent=20",
+              "position_controller.nn.cl_start=0.05", "position_controller.nn.cl_threshold=0.0"]
+
+
+@pytest.mark.slow
+def test_concurrent_learning_flies_on_the_graph_equal_to_the_offline_runner_with_a_live_rate_change(tmp_path):
+    m = flown_against_offline(tmp_path / "run", "calm", CONCURRENT, "position_controller.nn.gamma_c=0.5", "processes")
+    assert m["position_mode"] == "case1"
+
+
+@pytest.mark.parametrize("given,line", [
+    (["--set", "position_controller.nn.concurrent=10"],
+     "position_controller.mode 'case1' reads /quad/imu as configured, which the simulator publishes only with "
+     "simulator.imu.publish: true"),
+    (["--set", "simulator.imu.publish=true", "--set", "attitude_controller.mrac.nn.concurrent=10"],
+     "attitude_controller: parameter 'mrac.nn.concurrent' = 10 is invalid; allowed: 0 (the attitude loop measures "
+     "no angular acceleration to learn from)"),
+], ids=["without-the-accelerometer", "in-the-attitude-loop"])
+def test_concurrent_learning_is_refused_in_one_line_where_nothing_measures_what_it_learns_from(tmp_path, given, line):
+    assert refusal(tmp_path / "bad", *given) == (2, [f"simulate.py: {line}"])

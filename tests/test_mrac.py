@@ -230,3 +230,43 @@ def test_telemetry_x_ref_is_the_value_this_step_used():
     a, b = reference_model_matrices(5.0, 1.1)
     np.testing.assert_allclose(ws["x_ref_next"], ws["x_ref"] + 1e-3 * (a @ ws["x_ref"] + b @ ws["r"]),
                                rtol=1e-12, atol=1e-15)
+
+
+def _concurrent_law(points: int, start: float, threshold: float, gamma_c: float = 1.0):
+    nn = NeuralNetworkParams(hidden=4, init="random", concurrent=points, cl_start=start, cl_threshold=threshold,
+                             gamma_c=gamma_c, cl_ridge=1e-6)
+    return mrac_workspace(MracSetup(3, 1e-3, ReferenceModelParams(), 1.0, nn, NN_INPUTS_WITH_CONTROL, None,
+                                    gravity=9.81))
+
+
+def test_concurrent_learning_fits_the_stack_by_ridge_least_squares_and_moves_w_toward_the_fit():
+    """Each step records (sigma of the step before, measured a - u of the step before) once past
+    cl_start and novel; W_fit is argmin sum |W'sigma_j - Delta_j|^2 + ridge |W|^2 over the stack."""
+    ws = _concurrent_law(points=5, start=3e-3, threshold=0.0)
+    rng = np.random.default_rng(8)
+    recorded_s, recorded_d = [], []
+    for k in range(10):
+        ws["x_p"][:] = rng.normal(size=6)
+        ws["x_nn"][1:] = rng.normal(size=12)
+        before_s, before_u = ws["cl_previous"].copy(), ws["u"].copy()
+        ws["measured"][:] = rng.normal(size=3)
+        w_before = ws["w"].copy()
+        _step(ws)
+        if k >= 4:  # the point of step k - 1, from step 3 at cl_start = 3 ms on
+            recorded_s.append(before_s)
+            recorded_d.append(ws["measured"] - before_u)
+    s, d = np.array(recorded_s[-5:]), np.array(recorded_d[-5:])  # a full stack keeps the newest 5 of 6
+    assert ws["cl_state"][0] == 5
+    np.testing.assert_allclose(ws["cl_fit"], np.linalg.solve(s.T @ s + 1e-6 * np.eye(5), s.T @ d), rtol=1e-9)
+    stacked = {tuple(row) for row in ws["cl_sigma"]}
+    assert stacked == {tuple(row) for row in s}
+    assert np.linalg.norm(ws["w"] - ws["cl_fit"]) < np.linalg.norm(w_before - ws["cl_fit"])
+
+
+def test_concurrent_learning_records_nothing_before_its_start_and_only_novel_points():
+    ws = _concurrent_law(points=50, start=5e-3, threshold=1e-2)
+    for k in range(20):
+        ws["x_nn"][1:] = 0.0 if k < 12 else 10.0  # one change of the features, at step 12
+        ws["measured"][:] = 1.0
+        _step(ws)
+        assert ws["cl_state"][0] == (0 if k < 6 else 1 if k < 13 else 2), k

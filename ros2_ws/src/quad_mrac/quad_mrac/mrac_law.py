@@ -3,8 +3,17 @@
 Per step k (all with the values of step k, then integrated to k+1 by forward Euler):
 e_ref = x_p - x_ref; u_base = theta' omega, omega = [x_p; r] (theta = [k_x k_r]' fixed: (17),
 adjusted by (22): (18)) or a given u_base (PID + NN); Delta_hat = W' sigma(V' x_nn) (13);
-u = u_base - Delta_hat (11); W, V by (21)/(22) (with our options: e-modification, projection);
-theta by (22); x_ref by (12).
+u = u_base - Delta_hat (11); W, V by (21)/(22) (with our options: e-modification, projection),
+then W by concurrent learning if it is on; theta by (22); x_ref by (12).
+
+Concurrent learning (Chowdhary and Johnson, "Concurrent learning for convergence in adaptive
+control without persistency of excitation", CDC 2010), with the NN's own features: the step first
+records the point of the step before, (sigma_k-1, Delta_k-1 = a_k-1 - u_k-1), a_k-1 the loop's
+measured acceleration over it (MEASURED), if it is novel enough and the loop has run cl_start;
+then W moves toward W_fit, the ridge least-squares fit W'sigma_j = Delta_j on the stack, by
+W' += gamma_c (W_fit - W). Ours: the paper descends the stack's gradient, sum_j sigma_j (W'sigma_j -
+Delta_j)'; the fit is its Newton step, which does not slow down in the directions where the
+sigmoid features vary little. V stays to (21) alone.
 """
 from __future__ import annotations
 
@@ -44,6 +53,14 @@ U_BASE = MRAC.field("u_base")  # (n,): baseline law (17)/(18) or an external one
 U = MRAC.field("u")  # (n,): u = u_base - Delta_hat (11)
 X_REF_NEXT = MRAC.field("x_ref_next")  # (2n,): reference-model state of the next step
 STARTED = MRAC.field("started")  # (1,): 1.0 once x_ref(0) = x_p(0) (state, apart from the gains)
+MEASURED = MRAC.field("measured")  # (n,): the loop's measured acceleration over the step before (concurrent learning)
+CL_SIGMA = MRAC.field("cl_sigma")  # (p, N2 + 1): the stack's recorded features sigma_j
+CL_DELTA = MRAC.field("cl_delta")  # (p, n): their Delta_j
+CL_STATE = MRAC.field("cl_state")  # (3,): points stored, the next slot, steps taken
+CL_PREVIOUS = MRAC.field("cl_previous")  # (N2 + 1,): sigma of the step before
+CL_FIT = MRAC.field("cl_fit")  # (N2 + 1, n): W_fit, the stack's least-squares fit
+CL_GRAM = MRAC.field("cl_gram")  # (N2 + 1, N2 + 1): scratch, sum_j sigma_j sigma_j' + ridge I
+CL_RHS = MRAC.field("cl_rhs")  # (N2 + 1, n): scratch, sum_j sigma_j Delta_j'
 # Fields computed from parameters alone (what a change of a live parameter rewrites:
 # controller_workspace.retune); THETA too when the baseline is fixed (17). The rest is the loop's state.
 TUNED_FIELDS = ("a_ref", "b_ref", "p", "gains")
@@ -51,8 +68,9 @@ NN_INPUTS_WITH_CONTROL = 12  # N1 of Case I: u_x, u_y, u_z, roll, pitch, yaw, u,
 NN_INPUTS_WITHOUT_CONTROL = 9  # N1 of Case II
 # GAINS entries (flags are 0.0 / 1.0)
 DT, GAMMA_V, GAMMA_W, SIGMA_V, SIGMA_W, GAMMA_THETA, SIGMA_THETA, USE_NN, ADAPT_THETA, \
-    EXTERNAL_BASELINE, NN_SEES_CONTROL, E_MODIFICATION, W_BOUND, V_BOUND, PROJECTION_EPSILON = range(15)
-N_GAINS = 15
+    EXTERNAL_BASELINE, NN_SEES_CONTROL, E_MODIFICATION, W_BOUND, V_BOUND, PROJECTION_EPSILON, CONCURRENT, GAMMA_C, \
+    CL_THRESHOLD, GRAVITY, CL_START, CL_RIDGE = range(21)
+N_GAINS = 21
 
 
 @kernel
@@ -99,6 +117,51 @@ def adapt_gains(theta: np.ndarray, x_p: np.ndarray, r: np.ndarray, epb: np.ndarr
 
 
 @kernel
+def concurrent_step(buf: np.ndarray, lay: np.ndarray) -> None:
+    """Concurrent learning's part of a step (module docstring), after (21): record the step before's
+    point if novel (|sigma - sigma_last|^2 >= cl_threshold) and past cl_start, refit W_fit when the
+    stack changed, then move W toward it; CL_PREVIOUS then holds this step's sigma."""
+    gains, st = view1(buf, lay, GAINS), view1(buf, lay, CL_STATE)
+    w, s, previous = view2(buf, lay, W), view1(buf, lay, S), view1(buf, lay, CL_PREVIOUS)
+    stack_s, stack_d, fit = view2(buf, lay, CL_SIGMA), view2(buf, lay, CL_DELTA), view2(buf, lay, CL_FIT)
+    size, n_s, n_out = stack_s.shape[0], w.shape[0], w.shape[1]
+    count, slot = int(st[0]), int(st[1])
+    if st[2] > gains[CL_START]:  # the step before is at or past cl_start
+        change = 0.0
+        if count > 0:
+            last = (slot - 1) % size
+            for j in range(n_s):
+                change += (previous[j] - stack_s[last, j]) ** 2
+        if count == 0 or change >= gains[CL_THRESHOLD]:
+            measured, u_before = view1(buf, lay, MEASURED), view1(buf, lay, U)  # U: still the step before's u
+            stack_s[slot, :] = previous
+            for k in range(n_out):
+                stack_d[slot, k] = measured[k] - u_before[k]
+            slot = (slot + 1) % size
+            count = min(count + 1, size)
+            st[0], st[1] = count, slot
+            gram, rhs = view2(buf, lay, CL_GRAM), view2(buf, lay, CL_RHS)
+            gram[:, :] = 0.0
+            rhs[:, :] = 0.0
+            for i in range(count):
+                for a in range(n_s):
+                    for b in range(n_s):
+                        gram[a, b] += stack_s[i, a] * stack_s[i, b]
+                    for k in range(n_out):
+                        rhs[a, k] += stack_s[i, a] * stack_d[i, k]
+            for a in range(n_s):
+                gram[a, a] += gains[CL_RIDGE]
+            fit[:, :] = np.linalg.solve(gram, rhs)
+    if count > 0:
+        rate = gains[DT] * gains[GAMMA_C]
+        for j in range(n_s):
+            for k in range(n_out):
+                w[j, k] += rate * (fit[j, k] - w[j, k])
+    previous[:] = s
+    st[2] += 1.0
+
+
+@kernel
 def mrac_step(buf: np.ndarray, lay: np.ndarray) -> None:
     """The whole step of the module docstring on a mrac_workspace; X_P, R and X_NN (entries
     1..) must already hold this step's inputs (and U_BASE with an external baseline).
@@ -124,6 +187,8 @@ def mrac_step(buf: np.ndarray, lay: np.ndarray) -> None:
         adapt(v, w, x_nn, z, s, ds, epb, gains[GAMMA_V], gains[GAMMA_W], gains[SIGMA_V], gains[SIGMA_W],
               gains[E_MODIFICATION], gains[W_BOUND], gains[V_BOUND], gains[PROJECTION_EPSILON], gains[DT],
               view1(buf, lay, G), view2(buf, lay, W_RATE), view2(buf, lay, V_RATE))
+        if gains[CONCURRENT] != 0.0:
+            concurrent_step(buf, lay)
         norms = view1(buf, lay, NORMS)
         norms[0] = np.sqrt(np.sum(w * w))
         norms[1] = np.sqrt(np.sum(v * v))
@@ -146,6 +211,7 @@ class MracSetup:
     n_nn_inputs: int  # N1 without the bias
     case2: AdaptiveBaselineParams | None  # None: fixed baseline (17); else the adjustable (18)/(22)
     external_baseline: bool = False  # True: u_base comes from another law (PID + NN)
+    gravity: float = 0.0  # g [m/s^2] of the measured acceleration (a position loop's concurrent learning)
 
 
 def mrac_workspace(setup: MracSetup, fields: Fields = MRAC, extra: dict | None = None) -> Workspace:
@@ -176,7 +242,12 @@ def mrac_workspace(setup: MracSetup, fields: Fields = MRAC, extra: dict | None =
     gains[ADAPT_THETA] = c2 is not None
     gains[EXTERNAL_BASELINE] = setup.external_baseline
     gains[NN_SEES_CONTROL] = setup.n_nn_inputs == NN_INPUTS_WITH_CONTROL
+    gains[[CONCURRENT, GAMMA_C, CL_THRESHOLD, GRAVITY, CL_START, CL_RIDGE]] = (
+        setup.nn is not None and nnp.concurrent > 0, nnp.gamma_c, nnp.cl_threshold, setup.gravity,
+        round(nnp.cl_start / setup.dt), nnp.cl_ridge)
     h = nnp.hidden
+    points = nnp.concurrent if setup.nn is not None else 0
+    fitted = h + 1 if points else 0  # the fit's scratch, only for concurrent learning
     return fields.workspace({
         **head_specs(theta0 if c2 is not None else fixed),
         "x_p": ((2 * n,), None), "r": ((n,), None), "a_ref": (a_ref.shape, a_ref),
@@ -186,7 +257,10 @@ def mrac_workspace(setup: MracSetup, fields: Fields = MRAC, extra: dict | None =
         "w_rate": (w0.shape, None), "v_rate": (v0.shape, None),
         "epb": ((n,), None), "scratch": ((2 * n,), None), "gains": (gains.shape, gains),
         "u_base": ((n,), None), "u": ((n,), None), "x_ref_next": ((2 * n,), None),
-        "started": ((1,), None), **(extra or {})})
+        "started": ((1,), None), "measured": ((n,), None), "cl_sigma": ((points, h + 1), None),
+        "cl_delta": ((points, n), None), "cl_state": ((3,), None), "cl_previous": ((h + 1,), None),
+        "cl_fit": ((h + 1, n), None), "cl_gram": ((fitted, fitted), None), "cl_rhs": ((fitted, n), None),
+        **(extra or {})})
 
 
 @kernel

@@ -17,7 +17,7 @@ from quad_msgs_py.jit import Workspace
 from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.parameters import ParameterError, groups, spec
 from quad_msgs_py.registry import Registry
-from quad_msgs_py.topics import Topic
+from quad_msgs_py.topics import IMU, Topic
 
 POSITION_CONTROLLERS: Registry[PositionController] = Registry(
     "position controller", "mode", "quad_mrac.position_controllers", "quad_mrac.position_controllers")
@@ -54,7 +54,17 @@ class NeuralNetworkParams:
     # epsilon of the projection's convex function f: the boundary layer where it bends the law
     # begins at |column| = bound / sqrt(1 + epsilon)
     projection_epsilon: float = spec(0.1, exclusive_minimum=0.0, unit="-", live=True)
-
+    # Concurrent learning (Chowdhary and Johnson 2010; quad_mrac.mrac_law): W also moves toward the
+    # least-squares fit of a stack of recorded points (sigma_j, Delta_j), Delta_j = a_j - u_j with a_j
+    # measured by the accelerometer (/quad/imu: simulator.imu.publish). The stack's size in points,
+    # first in first out; 0: off (the article).
+    concurrent: int = spec(0, minimum=0, maximum=1000, unit="-")
+    gamma_c: float = spec(1.0, minimum=0.0, unit="1/s", live=True)  # the rate of W toward the fit
+    # a point joins the stack when |sigma - sigma_last|^2 >= cl_threshold, sigma_last the last one recorded
+    cl_threshold: float = spec(1e-4, minimum=0.0, unit="-")
+    # no point before this time: on the ground the vehicle does not accelerate as u asks (ours)
+    cl_start: float = spec(5.0, minimum=0.0, unit="s")
+    cl_ridge: float = spec(1e-6, exclusive_minimum=0.0, unit="-")  # lambda of the fit's (Z'Z + lambda I)
 
 @dataclass
 class AdaptiveBaselineParams:
@@ -110,7 +120,8 @@ class PositionController(ABC):
     Params: ClassVar[type | None] = None  # this mode's own parameters, position_controller.<mode>.* (a parameter dataclass)
     uses_nn: ClassVar[bool] = False  # its Delta_hat is an NN output (analysis shows the NN's panels)
     # what it reads besides the odometry and the reference (of the role's measures, quad_msgs_py.tick_plan),
-    # decoded into its workspace's SENSED field before each step (quad_mrac.controller_workspace)
+    # decoded into its workspace's SENSED field before each step (quad_mrac.controller_workspace); an
+    # instance adds what its parameters ask for (a concurrently learning NN: the accelerometer)
     measures: ClassVar[tuple[Topic, ...]] = ()
     tuned_fields: ClassVar[tuple[str, ...]] = ()  # workspace fields computed from live parameters (controller_workspace.retune)
 
@@ -123,6 +134,9 @@ class PositionController(ABC):
         group = POSITION_CONTROLLERS.group_of(type(self))
         self.own = None if group is None else params.modes[group]  # the instance of Params, or None
         self.dt = rates.position_dt  # controller step [s]
+        # a concurrently learning NN reads the accelerometer too
+        if self.uses_nn and params.nn.concurrent and IMU not in self.measures:
+            self.measures = (*self.measures, IMU)
         self.kernel, self.ws = self.build()
         ws = self.ws
         self._telemetry = PositionTelemetry(delta_hat=ws["delta"], x_ref=ws["x_ref"], e_ref=ws["e_ref"],

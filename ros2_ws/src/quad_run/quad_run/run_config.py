@@ -14,10 +14,10 @@ from typing import Any, Iterable, Sequence
 from quad_msgs_py.parameters import (WILDCARD, ConfigError, ScheduledChange, apply_changes, as_tree, config_paths,
                                      flatten, load_params_file, node_instances, parse_entry)
 from quad_msgs_py.rates import LockstepRates
-from quad_mrac.attitude_controller_template import ATTITUDE_CONTROLLERS, AttitudeControllerParams
+from quad_mrac.attitude_controller_template import AttitudeControllerParams
 from quad_mrac.attitude_controllers import make_attitude_controller
 from quad_mrac.flatness import FlatnessParams
-from quad_mrac.position_controller_template import POSITION_CONTROLLERS, PositionControllerParams
+from quad_mrac.position_controller_template import PositionControllerParams
 from quad_mrac.position_controllers import make_position_controller
 from quad_mrac.trajectory_template import TrajectoryParams
 from quad_msgs_py.topics import (ATTITUDE_CONTROLLER, FLATNESS_CONVERTER, POSITION_CONTROLLER, RECORDER, SIMULATOR,
@@ -76,15 +76,14 @@ class RunConfig:
         if self.position_controller.gravity_feedforward != self.flatness_converter.gravity_feedforward:
             raise ConfigError("'gravity_feedforward' differs between position_controller and "
                               "flatness_converter; set it once under '/**'")
-        for node, registry in ((POSITION_CONTROLLER, POSITION_CONTROLLERS), (ATTITUDE_CONTROLLER, ATTITUDE_CONTROLLERS)):
-            mode = getattr(self, node).mode
-            measures = registry[mode].measures
-            if measures and not self.simulator.imu.publish:
-                raise ConfigError(f"{node}.mode '{mode}' reads {', '.join(t.name for t in measures)}, which the "
-                                  "simulator publishes only with simulator.imu.publish: true")
         # a mode's checks against the rates (a filter's cut-off under Nyquist) run when it is built
-        make_position_controller(self.position_controller, self.rates)
-        make_attitude_controller(self.attitude_controller, self.rates)
+        built = {POSITION_CONTROLLER: make_position_controller(self.position_controller, self.rates),
+                 ATTITUDE_CONTROLLER: make_attitude_controller(self.attitude_controller, self.rates)}
+        for node, controller in built.items():
+            if controller.measures and not self.simulator.imu.publish:
+                raise ConfigError(f"{node}.mode '{controller.mode}' reads {', '.join(t.name for t in controller.measures)}"
+                                  f"{' as configured' if not type(controller).measures else ''}, which the simulator "
+                                  "publishes only with simulator.imu.publish: true")
 
 
 def one_rate_set(by_node: dict[str, LockstepRates]) -> LockstepRates:

@@ -18,7 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from quad_msgs_py.parameters import ScheduledChange
-from quad_mrac.neural_network import initial_weights
+from quad_mrac.mrac_law import nn_inputs
+from quad_mrac.neural_network import hidden_layer, initial_weights
+from quad_mrac.position_controllers import make_position_controller
 from quad_offline.analysis.metrics import XY_WINDOW, run_metrics
 from quad_offline.analysis.stats import r_squared
 from quad_offline.closed_loop import ClosedLoop
@@ -43,6 +45,7 @@ class Option:
 
 
 PROJECTED = (f"{NN}.w_bound=10.0", f"{NN}.v_bound=10.0")
+CONCURRENT = ("simulator.imu.publish=true", f"{NN}.init=random", f"{NN}.concurrent=100")
 OPTIONS = (
     Option("article", "the article: V(0) = W(0) = 0, sigma-modification, Gamma_w = 10", ()),
     Option("random V(0), W(0)", "ours: symmetry-breaking initial weights (+-0.1)", (f"{NN}.init=random",)),
@@ -57,6 +60,9 @@ OPTIONS = (
     Option("Gamma_w = 100 from 5 s", "ours: the article's law through the take-off, then 10 times faster", (),
            (ScheduledChange(5.0, "position_controller", "nn.gamma_w", 100.0),)),
     Option("Gamma_w = 200", "ours: faster still", (f"{NN}.gamma_w=200",)),
+    Option("concurrent, gamma_c = 0.1", "Chowdhary and Johnson 2010 (our least-squares step): 100 points, "
+           "random V(0), W(0)", (*CONCURRENT, f"{NN}.gamma_c=0.1")),
+    Option("concurrent, gamma_c = 0.01", "the same, 10 times slower", (*CONCURRENT, f"{NN}.gamma_c=0.01")),
 )
 
 
@@ -68,9 +74,9 @@ class Flight(flights.Flight):
 
 def fly(preset: Preset, option: Option, frozen_at: float | None = None) -> Flight:
     """case1 with the option's overrides on the preset, through the closed loop of scripts/simulate.py;
-    with ``frozen_at``, both adaptive gains set to 0 at that time (the weights held from then on)."""
+    with ``frozen_at``, every adaptive rate set to 0 at that time (the weights held from then on)."""
     freeze = () if frozen_at is None else tuple(ScheduledChange(frozen_at, "position_controller", f"nn.{gain}", 0.0)
-                                                for gain in ("gamma_w", "gamma_v"))
+                                                for gain in ("gamma_w", "gamma_v", "gamma_c"))
     cfg = load_run_config(list(preset.files), ["position_controller.mode=case1", *option.overrides],
                           schedule=(*option.changes, *freeze))
     loop = ClosedLoop(cfg)
@@ -122,6 +128,43 @@ def presets_table(by_option: dict[str, list[Flight]]) -> str:
     return table(["option", *names], rows)
 
 
+def best_fit(f: Flight, train: tuple[float, float], test: tuple[float, float]) -> list[float | None]:
+    """R^2 on X and Y over ``test`` of the least-squares W'sigma = Delta_ideal fitted over ``train``,
+    sigma the flight's own NN features at its initial weights (x_nn of nn_inputs, the hidden layer
+    at V(0)), rebuilt tick by tick from its recorded state and the u of the tick before: the best
+    that network can do with its hidden layer as it starts."""
+    setup = make_position_controller(f.cfg.position_controller, f.cfg.rates)
+    ws, s = setup.ws, f.series
+    v0 = ws["v"].copy()
+    features = np.empty((len(s.t), ws["s"].size))
+    for k in range(len(s.t)):
+        ws["u"][:] = s.u[k - 1] if k else 0.0
+        nn_inputs(s.state[k], ws.buf, ws.layout)
+        hidden_layer(v0, ws["x_nn"], ws["z"], ws["s"], ws["ds"])
+        features[k] = ws["s"]
+    fit, test_mask = f.mask(*train), f.mask(*test)
+    w = np.linalg.lstsq(features[fit], f.series.delta_ideal[fit], rcond=None)[0]
+    predicted = features[test_mask] @ w
+    return [r_squared(predicted[:, a], f.series.delta_ideal[test_mask, a]) for a in range(2)]
+
+
+def fit_table(flown: list[Flight]) -> str:
+    """The best fit of each set of initial features (the first option with it) on that option's calm
+    flight: fitted over 5 s to FROZEN_AT, tested from there to the mass step."""
+    drop = flown[0].cfg.simulator.scenario.event_time[0]
+    rows, seen = [], set()
+    for f in flown:
+        nn = f.cfg.position_controller.nn
+        features = (nn.init, nn.init_scale, nn.seed, nn.hidden) if nn.init == "random" else (nn.init, nn.hidden)
+        if features in seen or f.series.t[-1] < drop:
+            continue
+        seen.add(features)
+        rows.append([f.experiment, "V(0) = 0" if nn.init == "zeros" else f"random, +-{nn.init_scale:g}",
+                     *(fmt(x, ".3f") for x in best_fit(f, (XY_WINDOW[0], FROZEN_AT), (FROZEN_AT, drop)))])
+    return table(["option", "initial weights", f"R^2 X, fitted {XY_WINDOW[0]:g}-{FROZEN_AT:g} s, over "
+                  f"{FROZEN_AT:g}-{drop:g} s", "R^2 Y"], rows)
+
+
 def options_table() -> str:
     def settings(o: Option) -> str:
         changes = [f"`--set-at {c.time:g} {c.node}.{c.name}={c.value:g}`" for c in o.changes]
@@ -143,6 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check", action="store_true", help="fail if the doc's tables are out of date")
     args = ap.parse_args(argv)
     flown, frozen = fly_all()
-    blocks = {"options": options_table(), "calm": calm_table([fs[0] for fs in flown.values()], frozen),
+    calm = [fs[0] for fs in flown.values()]
+    blocks = {"options": options_table(), "calm": calm_table(calm, frozen), "fit": fit_table(calm),
               "presets": presets_table(flown)}
     return write_or_check(DOCS_DIR / DOC, blocks, "learning", "scripts/learning.py", args.check)

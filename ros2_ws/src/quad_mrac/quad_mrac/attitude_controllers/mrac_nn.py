@@ -13,6 +13,7 @@ import numpy as np
 
 from quad_msgs_py.frames import wrap_angle
 from quad_msgs_py.jit import Fields, controller_kernel, view1
+from quad_msgs_py.parameters import ParameterError
 from quad_mrac.attitude_controller_template import AttitudeController
 from quad_mrac.controller_workspace import OUT
 from quad_mrac.mrac_law import (MRAC, NN_INPUTS_WITH_CONTROL, R, TUNED_FIELDS, U, X_P, MracSetup,
@@ -52,6 +53,9 @@ class MracNnAttitudeController(AttitudeController):
 
     def build(self):
         m = self.params.mrac
+        if m.nn.concurrent:
+            raise ParameterError("attitude_controller", "mrac.nn.concurrent", m.nn.concurrent,
+                                 "0 (the attitude loop measures no angular acceleration to learn from)")
         setup = MracSetup(axes=3, dt=self.dt, reference_model=m.reference_model,
                           lyapunov_q=m.lyapunov_q, nn=m.nn, n_nn_inputs=NN_INPUTS_WITH_CONTROL,
                           case2=None)

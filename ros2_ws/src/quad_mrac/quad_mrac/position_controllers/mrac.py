@@ -9,16 +9,19 @@ from typing import ClassVar
 import numpy as np
 
 from quad_msgs_py.jit import controller_kernel, kernel, view1
-from quad_mrac.controller_workspace import OUT
-from quad_mrac.mrac_law import (NN_INPUTS_WITH_CONTROL, NN_INPUTS_WITHOUT_CONTROL, R, SCRATCH, TUNED_FIELDS, U,
-                                X_P, MracSetup, mrac_step, mrac_workspace, nn_inputs)
+from quad_msgs_py.kinematics import rotation_entries
+from quad_mrac.controller_workspace import OUT, SENSED, SENSED_FORCE
+from quad_mrac.mrac_law import (CONCURRENT, GAINS, GRAVITY, MEASURED, NN_INPUTS_WITH_CONTROL, NN_INPUTS_WITHOUT_CONTROL,
+                                R, SCRATCH, TUNED_FIELDS, U, X_P, MracSetup, mrac_step, mrac_workspace, nn_inputs)
 from quad_mrac.position_controller_template import AdaptiveBaselineParams, PositionController
 from quad_msgs_py.kinematics import inertial_velocity
 
 
 @kernel
 def position_inputs(state: np.ndarray, reference: np.ndarray, buf: np.ndarray, lay: np.ndarray) -> None:
-    """x_p of (11) (world velocity R V^b, eq 3), r = (X_d, Y_d, Z_d) and x_nn into the workspace."""
+    """x_p of (11) (world velocity R V^b, eq 3), r = (X_d, Y_d, Z_d) and x_nn into the workspace;
+    for concurrent learning the measured acceleration R f - g e3 of the accelerometer's specific
+    force f (the tick before, quad_sim.imu) into MEASURED."""
     x_p, r, velocity = view1(buf, lay, X_P), view1(buf, lay, R), view1(buf, lay, SCRATCH)
     inertial_velocity(state, velocity)
     for axis in range(3):
@@ -26,6 +29,13 @@ def position_inputs(state: np.ndarray, reference: np.ndarray, buf: np.ndarray, l
         x_p[2 * axis + 1] = velocity[axis]
         r[axis] = reference[axis]
     nn_inputs(state, buf, lay)
+    gains = view1(buf, lay, GAINS)
+    if gains[CONCURRENT] != 0.0:
+        f, a = view1(buf, lay, SENSED)[SENSED_FORCE], view1(buf, lay, MEASURED)
+        e = rotation_entries(state[3], state[4], state[5])
+        for i in range(3):
+            a[i] = e[3 * i] * f[0] + e[3 * i + 1] * f[1] + e[3 * i + 2] * f[2]
+        a[2] -= gains[GRAVITY]
 
 
 @controller_kernel
@@ -51,7 +61,7 @@ class MracPositionController(PositionController):
             axes=3, dt=self.dt, reference_model=p.reference_model, lyapunov_q=p.lyapunov_q,
             nn=p.nn if self.uses_nn else None,
             n_nn_inputs=NN_INPUTS_WITH_CONTROL if self.nn_sees_control else NN_INPUTS_WITHOUT_CONTROL,
-            case2=self.own if self.adjustable_baseline else None)
+            case2=self.own if self.adjustable_baseline else None, gravity=p.gravity)
 
     def build(self):
         return position_mrac_step, mrac_workspace(self.setup())

@@ -41,5 +41,5 @@ class PidNnPositionController(PositionController):
         p = self.params
         setup = MracSetup(axes=3, dt=self.dt, reference_model=p.reference_model,
                           lyapunov_q=p.lyapunov_q, nn=p.nn, n_nn_inputs=NN_INPUTS_WITH_CONTROL,
-                          case2=None, external_baseline=True)
+                          case2=None, external_baseline=True, gravity=p.gravity)
         return pid_nn_step, mrac_workspace(setup, PID_NN, pid_fields(p, p.modes[PidPositionController.mode]))
