@@ -30,6 +30,12 @@ EXPERIMENTS: dict[str, list[str]] = {
     "pid_nn": ["position_controller.mode=pid_nn", "attitude_controller.mode=pid"],
 }
 
+LEARNING: dict[str, list[str]] = {  # case1 with a learning option of docs/learning.md
+    # concurrent learning at the rate that flies every plant preset but rotor_failure; it reads the accelerometer
+    "case1_cl": ["position_controller.mode=case1", "simulator.imu.publish=true", "position_controller.nn.init=random",
+                 "position_controller.nn.concurrent=100", "position_controller.nn.gamma_c=0.01"],
+}
+
 COMPARATORS: dict[str, list[str]] = {  # the field's laws beside the article's (docs/controllers.md)
     "se3": ["position_controller.mode=se3", "attitude_controller.mode=se3"],
     # engaged at 5 s, the take-off time of config/paper_T10.yaml and of every preset, in the air, as
@@ -39,8 +45,8 @@ COMPARATORS: dict[str, list[str]] = {  # the field's laws beside the article's (
     # both loops incremental; the simulator publishes the accelerometer and rotor speeds they read
     "indi": ["position_controller.mode=indi", "attitude_controller.mode=indi", "simulator.imu.publish=true"],
 }
-LAWS = {**EXPERIMENTS, **COMPARATORS}
-"""Every law a study flies by name: the article's experiments, then the comparators."""
+LAWS = {**EXPERIMENTS, **LEARNING, **COMPARATORS}
+"""Every law a study flies by name: the article's experiments, a learning option, then the comparators."""
 
 
 SERIES_CHUNK = 10_000  # ticks of the series held at a time
