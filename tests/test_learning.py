@@ -71,11 +71,17 @@ def test_the_pages_table_of_options_is_the_studys():
     assert block is not None and block[1] == learning.options_table()
 
 
-def test_concurrent_learning_learns_delta_as_a_function_its_held_weights_keep_r2_above_0_9(calm):
-    """The one option whose weights, held, still predict Delta_ideal: a fit of W to recorded data."""
-    held = learning.fly(calm, OPTIONS["concurrent, gamma_c = 0.1"], frozen_at=learning.FROZEN_AT)
-    drop = held.cfg.simulator.scenario.event_time[0]
-    assert min(learning.axis_r_squared(held, learning.FROZEN_AT, drop)) > 0.9
+def test_concurrent_learning_meets_the_r2_target_with_weights_that_hold_it_once_adaptation_stops(calm, flown):
+    """docs/learning.md's chosen setting: R^2 >= 0.8 on X and Y before and after the drop, tracking
+    no worse than case1's, and held weights that still predict Delta_ideal: a fit of W to recorded
+    data, where the tracking-error laws alone keep nothing (the test above)."""
+    option = OPTIONS["concurrent, 50 points, gamma_c = 0.1"]
+    live, held = learning.fly(calm, option), learning.fly(calm, option, frozen_at=learning.FROZEN_AT)
+    drop = live.cfg.simulator.scenario.event_time[0]
+    assert live.done
+    assert min(learning.axis_r_squared(live, 5.0, drop) + learning.axis_r_squared(live, drop, 65.0)) >= 0.8
+    assert min(learning.axis_r_squared(held, learning.FROZEN_AT, drop)) >= 0.8
+    assert live.metrics["tracking.position_rms"] <= flown[0]["article"].metrics["tracking.position_rms"]
 
 
 CONCURRENT = ["simulator.imu.publish=true", "position_controller.nn.init=random", "position_controller.nn.concurrent=20",

@@ -24,6 +24,7 @@ from quad_mrac.position_controllers import make_position_controller
 from quad_offline.analysis.metrics import XY_WINDOW, run_metrics
 from quad_offline.analysis.stats import r_squared
 from quad_offline.closed_loop import ClosedLoop
+from quad_offline.experiments import LEARNING
 from quad_run.paths import DOCS_DIR
 from quad_run.run_config import load_run_config
 from quad_studies.doc_blocks import fmt, table, write_or_check
@@ -45,7 +46,18 @@ class Option:
 
 
 PROJECTED = (f"{NN}.w_bound=10.0", f"{NN}.v_bound=10.0")
-CONCURRENT = ("simulator.imu.publish=true", f"{NN}.init=random", f"{NN}.concurrent=100")
+CL_THRESHOLD = 1e-4  # the study's novelty threshold |sigma - sigma_last|^2 (its default)
+
+
+def concurrent(points: int, rate: float, threshold: float = CL_THRESHOLD) -> tuple[str, ...]:
+    """Concurrent learning on a stack of ``points`` at gamma_c = ``rate``; it reads the accelerometer."""
+    return ("simulator.imu.publish=true", f"{NN}.init=random", f"{NN}.concurrent={points}",
+            f"{NN}.cl_threshold={threshold:g}", f"{NN}.gamma_c={rate:g}")
+
+
+CL_GRID = [(points, threshold, rate) for points in (20, 50, 100) for threshold in (1e-5, 1e-4)
+           for rate in (0.01, 0.03, 0.1)]
+"""The settings of concurrent learning flown on calm (stack size, novelty threshold, gamma_c)."""
 OPTIONS = (
     Option("article", "the article: V(0) = W(0) = 0, sigma-modification, Gamma_w = 10", ()),
     Option("random V(0), W(0)", "ours: symmetry-breaking initial weights (+-0.1)", (f"{NN}.init=random",)),
@@ -60,9 +72,12 @@ OPTIONS = (
     Option("Gamma_w = 100 from 5 s", "ours: the article's law through the take-off, then 10 times faster", (),
            (ScheduledChange(5.0, "position_controller", "nn.gamma_w", 100.0),)),
     Option("Gamma_w = 200", "ours: faster still", (f"{NN}.gamma_w=200",)),
-    Option("concurrent, gamma_c = 0.1", "Chowdhary and Johnson 2010 (our least-squares step): 100 points, "
-           "random V(0), W(0)", (*CONCURRENT, f"{NN}.gamma_c=0.1")),
-    Option("concurrent, gamma_c = 0.01", "the same, 10 times slower", (*CONCURRENT, f"{NN}.gamma_c=0.01")),
+    Option("concurrent, 100 points, gamma_c = 0.1", "Chowdhary and Johnson 2010 (our least-squares step), "
+           "random V(0), W(0)", concurrent(100, 0.1)),
+    Option("concurrent, 50 points, gamma_c = 0.1", "the same with a stack half as long", concurrent(50, 0.1)),
+    Option("concurrent, 50 points, gamma_c = 0.03", "the same, slower", concurrent(50, 0.03)),
+    Option("concurrent, 100 points, gamma_c = 0.01", "the law `case1_cl` of the robustness table",
+           tuple(LEARNING["case1_cl"])),
 )
 
 
@@ -165,6 +180,24 @@ def fit_table(flown: list[Flight]) -> str:
                   f"{FROZEN_AT:g}-{drop:g} s", "R^2 Y"], rows)
 
 
+def grid_table(calm: Preset) -> str:
+    """Every CL_GRID setting on the calm eight: R^2 live before and after the mass step, held from
+    FROZEN_AT, tracking RMS and the end."""
+    rows = []
+    for points, threshold, rate in CL_GRID:
+        option = Option(f"{points}, {threshold:g}, {rate:g}", "", concurrent(points, rate, threshold))
+        f, held = fly(calm, option), fly(calm, option, frozen_at=FROZEN_AT)
+        drop = f.cfg.simulator.scenario.event_time[0]
+        r2 = [*axis_r_squared(f, XY_WINDOW[0], drop), *axis_r_squared(f, drop, XY_WINDOW[1])]
+        end = f.metrics["status"] if f.done else f"{f.metrics['status']} at {f.series.t[-1]:.1f} s"
+        rows.append([points, f"{threshold:g}", f"{rate:g}", " / ".join(fmt(x, ".2f") for x in r2[:2]),
+                     " / ".join(fmt(x, ".2f") for x in r2[2:]),
+                     " / ".join(fmt(x, ".2f") for x in axis_r_squared(held, FROZEN_AT, drop)),
+                     fmt(f.metrics["tracking.position_rms"], ".3f"), end])
+    return table(["points", "cl_threshold", "gamma_c", "R^2 X / Y before the drop", "after",
+                  f"held from {FROZEN_AT:g} s", "tracking RMS [m]", "end"], rows)
+
+
 def options_table() -> str:
     def settings(o: Option) -> str:
         changes = [f"`--set-at {c.time:g} {c.node}.{c.name}={c.value:g}`" for c in o.changes]
@@ -188,5 +221,5 @@ def main(argv: list[str] | None = None) -> int:
     flown, frozen = fly_all()
     calm = [fs[0] for fs in flown.values()]
     blocks = {"options": options_table(), "calm": calm_table(calm, frozen), "fit": fit_table(calm),
-              "presets": presets_table(flown)}
+              "grid": grid_table(calm[0].preset), "presets": presets_table(flown)}
     return write_or_check(DOCS_DIR / DOC, blocks, "learning", "scripts/learning.py", args.check)
