@@ -83,31 +83,32 @@ def tune_study(args: argparse.Namespace, out: Path) -> int:
         return sum(t.state.is_finished() for t in study.trials)
 
     try:
-        with Engine(args.workers, args.address, args.ray_temp_dir) as engine:
-            batch = args.parallel or engine.limit(OFFLINE)
-            while left or len(study.trials) < args.trials:
-                todo, left = left[:batch], left[batch:]
-                while len(todo) < batch and len(study.trials) < args.trials:
-                    trial = study.ask()
-                    todo.append((trial.number, {n: trial.suggest_float(n, p.low, p.high, log=p.log)
-                                                for n, p in tune.params.items()}))
-                tasks, owner = [], {}
-                for number, values in todo:
-                    for task in plan(scenarios, OFFLINE, out, trial_overrides(values)):
-                        if task.key not in owner:
-                            tasks.append(task)
-                        owner.setdefault(task.key, []).append(number)
-                rows: dict[int, list[dict]] = {number: [] for number, _ in todo}
-                engine.run(tasks, lambda row: [rows[n].append(row) for n in owner[row["key"]]])
-                for number, _ in todo:
-                    value = objective(rows[number], tune)
-                    if value is None:  # a scenario diverged (or failed): a failed trial
-                        study.tell(number, state=TrialState.FAIL)
-                    else:
-                        study.tell(number, value)
-                print(f"[tune] {finished()}/{args.trials} trials ({len(keys)} flights each), best "
-                      f"{study.best_value if any(t.state == TrialState.COMPLETE for t in study.trials) else '-'}",
-                      file=sys.stderr)
+        if left or len(study.trials) < args.trials:  # a finished study starts no cluster
+            with Engine(args.workers, args.address, args.ray_temp_dir) as engine:
+                batch = args.parallel or engine.limit(OFFLINE)
+                while left or len(study.trials) < args.trials:
+                    todo, left = left[:batch], left[batch:]
+                    while len(todo) < batch and len(study.trials) < args.trials:
+                        trial = study.ask()
+                        todo.append((trial.number, {n: trial.suggest_float(n, p.low, p.high, log=p.log)
+                                                    for n, p in tune.params.items()}))
+                    tasks, owner = [], {}
+                    for number, values in todo:
+                        for task in plan(scenarios, OFFLINE, out, trial_overrides(values)):
+                            if task.key not in owner:
+                                tasks.append(task)
+                            owner.setdefault(task.key, []).append(number)
+                    rows: dict[int, list[dict]] = {number: [] for number, _ in todo}
+                    engine.run(tasks, lambda row: [rows[n].append(row) for n in owner[row["key"]]])
+                    for number, _ in todo:
+                        value = objective(rows[number], tune)
+                        if value is None:  # a scenario diverged (or failed): a failed trial
+                            study.tell(number, state=TrialState.FAIL)
+                        else:
+                            study.tell(number, value)
+                    print(f"[tune] {finished()}/{args.trials} trials ({len(keys)} flights each), best "
+                          f"{study.best_value if any(t.state == TrialState.COMPLETE for t in study.trials) else '-'}",
+                          file=sys.stderr)
     except EngineError as exc:
         print(f"tune.py: {exc}", file=sys.stderr)
         return EXIT_CONFIG
