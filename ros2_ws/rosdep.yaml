@@ -1,6 +1,6 @@
 # rosdep keys for the Python packages quad-mrac needs that rosdistro does not resolve on Ubuntu 24.04
-# (ROS 2 Jazzy): rosdistro's rosdep/python.yaml has no mcap, mcap-ros2-support, zstandard, rosbags, ray, pyarrow or optuna
-# key, and its python3-numba resolves on Debian and Ubuntu 18.04/20.04 only. Each installs the PyPI
+# (ROS 2 Jazzy): rosdistro's rosdep/python.yaml has no mcap, mcap-ros2-support, zstandard, foxglove-sdk, rosbags, ray, pyarrow
+# or optuna key, and its python3-numba resolves on Debian and Ubuntu 18.04/20.04 only. Each installs the PyPI
 # package pinned in requirements.txt. Register this file once (docs/ros_package.md):
 #   echo "yaml file://$PWD/ros2_ws/rosdep.yaml" | sudo tee /etc/ros/rosdep/sources.list.d/50-quad-mrac.list
 #   rosdep update && rosdep install --from-paths ros2_ws/src --ignore-src -y
@@ -32,6 +32,13 @@ python3-zstandard-pip:
   ubuntu:
     pip:
       packages: [zstandard]
+python3-foxglove-sdk-pip:
+  debian:
+    pip:
+      packages: [foxglove-sdk]
+  ubuntu:
+    pip:
+      packages: [foxglove-sdk]
 python3-rosbags-pip:
   debian:
     pip:

@@ -31,7 +31,8 @@ ROSDISTRO_KEYS = {"python3-numpy", "python3-scipy", "python3-yaml", "python3-mat
 # import name -> the rosdep key that installs it
 IMPORT_KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml", "numba": "python3-numba-pip",
                "mcap": "python3-mcap-pip", "mcap_ros2": "python3-mcap-ros2-support-pip",
-               "zstandard": "python3-zstandard-pip", "matplotlib": "python3-matplotlib", "psutil": "python3-psutil",
+               "zstandard": "python3-zstandard-pip", "foxglove": "python3-foxglove-sdk-pip",
+               "matplotlib": "python3-matplotlib", "psutil": "python3-psutil",
                "rosbags": "python3-rosbags-pip", "ray": "python3-ray-pip", "pyarrow": "python3-pyarrow-pip",
                "optuna": "python3-optuna-pip", "rclpy": "rclpy", "rcl_interfaces": "rcl_interfaces",
                "diagnostic_msgs": "diagnostic_msgs"}

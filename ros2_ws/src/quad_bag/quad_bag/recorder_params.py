@@ -20,6 +20,7 @@ from quad_msgs_py.parameters import ParameterError, spec
 from quad_msgs_py.codecs import stamp_of
 from quad_msgs_py.topics import GRAPH_TOPICS, QosProfile
 
+from quad_bag.live_view import LiveViewError, parse_address
 from quad_bag.writer import COMPRESSIONS, DEFAULT_CHUNK_SIZE, yaml_text
 
 LOG_TIMES = ("sim", "receive")  # RecorderParams.log_time
@@ -85,10 +86,18 @@ class RecorderParams:
     # latest /clock on any other), as `ros2 bag record --use-sim-time`; "receive" = the recorder's
     # receive time on its own clock (wall time, or sim time under use_sim_time)
     log_time: str = spec("sim", choices=LOG_TIMES)
+    # Ours: serve what is recorded, as it is written, on a Foxglove WebSocket server at [HOST:]PORT
+    # (quad_bag.live_view; HOST defaults to 127.0.0.1); "" = no live view
+    live_view: str = spec("", output=True)
 
     def validate(self, node: str) -> None:
         if not self.include:
             raise ParameterError(node, "include", list(self.include), "at least one topic pattern")
+        if self.live_view:
+            try:
+                parse_address(self.live_view)
+            except LiveViewError:
+                raise ParameterError(node, "live_view", self.live_view, "'' or [HOST:]PORT, PORT in 1-65535") from None
         if not self.final_statuses:
             raise ParameterError(node, "final_statuses", list(self.final_statuses), "at least one status")
 

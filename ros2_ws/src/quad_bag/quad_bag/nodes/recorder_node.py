@@ -49,6 +49,7 @@ from quad_msgs_py.codecs import new_status, stamp_of
 from quad_msgs_py.topics import (CLOCK, DIAGNOSTICS, GRAPH_QOS, GRAPH_TOPICS, NODE_NAMES, ODOM, PARAMETER_EVENTS,
                                  RECORDED, RECORDED_EVERY, RECORDER, SIMULATOR, QosProfile, graph_name,
                                  message_class)
+from quad_bag.live_view import LiveView, LiveViewError, parse_address
 from quad_bag.reader import BagError
 from quad_bag.screen import Screen, foreign_topic
 from quad_bag.writer import BagWriter
@@ -82,10 +83,17 @@ class RecorderNode(CheckedParameters, Node):
         self.foreign: dict[str, int] = {}  # messages kept apart, per graph topic (quad_bag.screen)
         self._channels: dict[str, tuple[str, str, str]] = {}  # topic -> its type, offered QoS, type hash
         self.bag_path = self.params.bag or default_bag_name()
+        self.live: LiveView | None = None  # the live view (quad_bag.live_view), fed what the bag is
         try:
+            if self.params.live_view:  # the contract's topics advertised before a viewer can connect
+                self.live = LiveView(*parse_address(self.params.live_view),
+                                     topics={t.name: t.type for t in GRAPH_TOPICS if self.params.selects(t.name)})
             self.writer = BagWriter(self.bag_path, self.params.compression, self.params.chunk_size)
-        except BagError as exc:
-            raise ConfigError(f"{RECORDER}: {exc}") from None
+        except (BagError, LiveViewError) as exc:
+            if self.live is not None:
+                self.live.close()
+            what = "live view " if isinstance(exc, LiveViewError) else ""
+            raise ConfigError(f"{RECORDER}: {what}{exc}") from None
         if self.get_parameter("use_sim_time").value:
             clock = self.get_clock()
             self._now: Callable[[], int] = lambda: clock.now().nanoseconds
@@ -119,7 +127,8 @@ class RecorderNode(CheckedParameters, Node):
         records = ",".join(t.name for t in GRAPH_TOPICS if self.params.selects(t.name))
         self.handshake = Handshake(self, ready_values={RECORDS: records}, token=self.run_token,
                                    on_intrusion=self._intrusion, on_report=self._on_report)
-        self.get_logger().info(f"recording into {self.bag_path}")
+        self.get_logger().info(f"recording into {self.bag_path}"
+                               + (f", live on ws://{self.live.address}" if self.live else ""))
 
     @property
     def counts(self) -> dict[str, int]:
@@ -140,6 +149,8 @@ class RecorderNode(CheckedParameters, Node):
             self._write(foreign_topic(PARAMETER_EVENTS.name), data, event_order(data)[0], time.time_ns())
         else:
             self._held_events.append((bytes(data), time.time_ns()))
+            if self.live is not None:  # live as it comes, with the log time the close writes it at
+                self.live.log(PARAMETER_EVENTS.name, bytes(data), event_order(data)[0])
 
     def _write_held_events(self) -> None:
         held, self._held_events = self._held_events, []
@@ -167,7 +178,7 @@ class RecorderNode(CheckedParameters, Node):
             offers = [from_rclpy(p.qos_profile) for p in publishers]
             hashes = {str(p.topic_type_hash) for p in publishers}
             self._channels[topic] = (types[0], qos_yaml(offers), hashes.pop() if len(hashes) == 1 else "")
-            self.writer.add_topic(topic, *self._channels[topic])
+            self._add_topic(topic, *self._channels[topic])
             bus = local_bus.active()
             in_process = bus is not None and bus.carries(topic)  # only the process's own nodes publish there
             self._recorded[topic] = self._subscribe(topic, name, types[0], self._writer_for(topic, not in_process),
@@ -184,15 +195,25 @@ class RecorderNode(CheckedParameters, Node):
             return bus
         return self.create_subscription(message_class(type_name), name, callback, rclpy_qos(qos), raw=True)
 
+    def _add_topic(self, topic: str, type_name: str, qos: str, type_hash: str) -> None:
+        """A topic into the bag, and into the live view (both take its schema from quad_bag.schema)."""
+        self.writer.add_topic(topic, type_name, qos, type_hash)
+        if self.live is not None:
+            self.live.add_topic(topic, type_name)
+
     def _on_clock(self, data: bytes) -> None:
         """The latest /clock, as rclpy's TimeSource follows it (no stamp: kept)."""
         self.clock_ns = sim_log_time(data, CLOCK.stamp_at, self.clock_ns)
 
     def _write(self, topic: str, data: bytes, log_time: int, publish_time: int) -> None:
+        """One message into the bag, then to the live view (it queues and returns: docs/live_view.md)."""
         try:
             self.writer.write(topic, data, log_time, publish_time)
         except OSError as exc:
             self.write_failed(exc)
+            return
+        if self.live is not None:
+            self.live.log(topic, data, log_time)
 
     def _is_foreign(self, topic: str, data: bytes) -> bool:
         """Whether a message that came on DDS is not the graph's (quad_bag.screen; /diagnostics: a
@@ -210,7 +231,7 @@ class RecorderNode(CheckedParameters, Node):
         except Rejected as exc:
             why = exc
         if topic not in self.foreign:
-            self.writer.add_topic(foreign_topic(topic), *self._channels[topic])
+            self._add_topic(foreign_topic(topic), *self._channels[topic])
         self.foreign[topic] = self.foreign.get(topic, 0) + 1
         self.get_logger().warning(f"kept apart as foreign ({self.foreign[topic]} on {topic} so far): {why}",
                                   throttle_duration_sec=1.0)
@@ -365,6 +386,8 @@ class RecorderNode(CheckedParameters, Node):
         for timer in (self._poll_timer, self._drain_timer):
             if timer is not None:
                 timer.cancel()
+        if self.live is not None:
+            self.live.close()
         try:
             self._write_held_events()
             self.writer.close()
@@ -382,6 +405,8 @@ class RecorderNode(CheckedParameters, Node):
 
     def destroy_node(self) -> None:
         self.close("node destroyed")
+        if self.live is not None:  # a recorder whose bag failed did not close it
+            self.live.close()
         super().destroy_node()
 
 

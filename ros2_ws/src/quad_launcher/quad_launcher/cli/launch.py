@@ -5,7 +5,7 @@
                                        [--set-at TIME NODE.PARAM=VALUE ...] [--duration S]
                                        [--out DIR] [--bag DIR | --no-bag] [--receive-time] [--composed] [--check-offline]
                                        [--discovery localhost|subnet] [--static-peers HOSTS] [--domain-id N]
-                                       [--external NODE ...] [--namespace /NS]
+                                       [--external NODE ...] [--namespace /NS] [--foxglove [HOST:]PORT]
 
 One process per node (default: ``python -m <pkg>.nodes.<name>_node --ros-args ...``), or all
 nodes in one process on one executor (``--composed``). Every parameter is validated before
@@ -16,6 +16,10 @@ compares them). The run gets its own ROS_DOMAIN_ID and localhost-only discovery 
 (sim time, ticks, real-time factor) goes to stderr; Ctrl-C / SIGTERM stop everything cleanly (the
 recorder closes its bag). If a node dies the others are stopped and the launcher names it; a bag
 the recorder could not close (it was killed) is recovered from its complete chunks.
+
+``--foxglove [HOST:]PORT`` serves every recorded topic live on a Foxglove WebSocket server (in the
+recorder's process: quad_bag.live_view), with the bytes and sim-time log times the bag gets; a viewer
+never changes the run (docs/live_view.md).
 
 ``--external NODE`` starts every node but NODE and waits (the simulator's discovery_timeout) for a
 node of that name to join, e.g. a team's own controller written with quad_lockstep.api
@@ -47,6 +51,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from quad_bag.live_view import DEFAULT_HOST, LiveViewError, check_address, format_address, parse_address
 from quad_run.paths import DEFAULT_CONFIG, RUNS_DIR
 from quad_launcher.domain import DOMAIN_RANGE, DomainBusy, DomainLease
 from quad_launcher.graph import (DISCOVERY_RANGES, NODE_MODULES, check_namespace, child_environment,
@@ -88,6 +93,9 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                     help="bag log times = the recorder's wall receive times (default: each message's sim time, "
                          "as ros2 bag record --use-sim-time; recorder.log_time)")
     ap.add_argument("--composed", action="store_true", help="all nodes in one process on one executor")
+    ap.add_argument("--foxglove", metavar="[HOST:]PORT",
+                    help="serve the recorded topics live, as the bag gets them, on a Foxglove WebSocket server "
+                         f"(HOST defaults to {DEFAULT_HOST}: this machine only; docs/live_view.md)")
     ap.add_argument("--progress-step", type=float, default=0.1, metavar="FRACTION",
                     help="when stderr is not a terminal, one progress line each time the run passes this fraction "
                          "of its ticks (default 0.1; 0: every progress message of the simulator)")
@@ -180,6 +188,8 @@ class Launch:
             launcher_values[RECORDER] = {"bag": str(self.bag.resolve())}
             if args.receive_time:
                 launcher_values[RECORDER]["log_time"] = "receive"
+        if args.foxglove:
+            launcher_values.setdefault(RECORDER, {})["live_view"] = self._live_view(args.foxglove)
         setup = prepare(args.config, args.set, launcher_values, with_recorder=self.bag is not None,
                         externals=self.externals, schedule=[parse_set_at(*pair) for pair in args.set_at])
         print(f"[launch] config {setup.config}" + (f" with {' '.join(args.set)}" if args.set else ""), file=sys.stderr)
@@ -219,6 +229,20 @@ class Launch:
         self.progress.done()
         self.shm_removed = self.shm.remove_dead()
         return self._report(setup, status_file, died)
+
+    def _live_view(self, address: str) -> str:
+        """The recorder's ``live_view`` for ``--foxglove ADDRESS``, once the address is known free
+        (ConfigError, one line, before anything starts: a bad host, a port in use)."""
+        if self.bag is None:
+            raise ConfigError("--foxglove serves what the recorder records: it cannot go with --no-bag")
+        try:
+            host, port = parse_address(address)
+            check_address(host, port)
+        except LiveViewError as exc:
+            raise ConfigError(f"--foxglove {exc}") from None
+        print(f"[launch] live view: ws://{format_address(host, port)} (Foxglove: Open connection; layout "
+              "config/foxglove/quad_mrac.json)", file=sys.stderr)
+        return format_address(host, port)
 
     def _write_token(self, token: str) -> Path:
         """The run token in ``OUT/run_token`` (readable by its owner only), for the external nodes:
