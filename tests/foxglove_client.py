@@ -7,7 +7,10 @@ answered, fragments joined). The Foxglove WebSocket protocol: subprotocol ``foxg
 topic, encoding, schemaName, schema, schemaEncoding), the client's ``subscribe`` op takes
 (subscription id, channel id) pairs, and each message comes as a binary ``messageData`` frame:
 opcode 1, subscription id u32 LE, log time u64 LE, payload. Payloads are decoded by rosbags from
-the type built out of the advertised ``ros2msg`` schema text.
+the type built out of the advertised ``ros2msg`` schema text. With the ``parameters`` capability the
+client's ``getParameters`` / ``setParameters`` ops (``parameters``: name, value; an ``id``) are
+answered by ``parameterValues`` (the same ``id``), and a server's ``status`` op (level 0 info,
+1 warning, 2 error; ``message``) tells what went wrong.
 
     .venv/bin/python tests/foxglove_client.py --port PORT   # every topic until the server closes: counts as JSON
 """
@@ -139,6 +142,19 @@ class FoxgloveClient:
             elif opcode == OP_BINARY and payload[0] == MESSAGE_DATA:
                 sub_id, log_time = struct.unpack_from("<IQ", payload, 1)
                 yield self.subscriptions[sub_id], log_time, payload[13:]
+
+    def next_op(self, ops: set[str]) -> dict | None:
+        """The next JSON message whose ``op`` is one of ``ops`` (advertised channels noted on the way,
+        message data skipped); None once the server closed the connection."""
+        while (message := self.next_message()) is not None:
+            opcode, payload = message
+            if opcode == OP_TEXT:
+                op = json.loads(payload)
+                if op.get("op") == "advertise":
+                    self.channels.update({c["topic"]: c for c in op["channels"]})
+                if op.get("op") in ops:
+                    return op
+        return None
 
     def close(self) -> None:
         self.sock.close()

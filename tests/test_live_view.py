@@ -228,3 +228,50 @@ def test_a_viewer_decodes_from_the_advertised_schema_the_values_the_bag_holds_at
         seen[topic] += 1
     assert all(seen.values()), seen
     assert any(v != 0.0 for _, _, m in bag.values() if hasattr(m, "vector") for v in vector_values(m)[1:])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("layout", ["composed", "processes"])
+def test_a_viewer_changes_a_live_gain_through_the_nodes_checks_and_the_bag_records_the_change(tmp_path, layout):
+    """The protocol's parameters while the graph flies: the viewer lists only the live parameters,
+    reads one, sets it (a whole number for a double: it arrives as a double), and a bad value comes
+    back refused with the node's reason and the value it keeps; the bag records the one change."""
+    import signal
+    port = free_port()
+    run = Run(tmp_path / "run", "--duration", "600", *(["--composed"] if layout == "composed" else []),
+              "--foxglove", str(port), "--set", "simulator.progress_period=0.05")
+    gain = "position_controller.nn.gamma_w"
+    try:
+        served(run)
+        client = FoxgloveClient(port)
+        run.wait_for_tick(200)
+        client.send_json({"op": "getParameters", "parameterNames": [], "id": "all"})
+        listed = {p["name"] for p in client.next_op({"parameterValues"})["parameters"]}
+        assert {gain, "attitude_controller.mrac.nn.gamma_w"} <= listed
+        assert "position_controller.mode" not in listed and not any(n.startswith("simulator.") for n in listed)
+        client.send_json({"op": "getParameters", "parameterNames": [gain], "id": "get"})
+        got = client.next_op({"parameterValues"})
+        assert got["id"] == "get" and [(p["name"], p["value"]) for p in got["parameters"]] == [(gain, 10.0)]
+        client.send_json({"op": "setParameters", "parameters": [{"name": gain, "value": 5}], "id": "set"})
+        got = client.next_op({"parameterValues", "status"})
+        assert got["op"] == "parameterValues" and got["id"] == "set", got
+        assert [(p["name"], p["value"]) for p in got["parameters"]] == [(gain, 5.0)]
+        client.send_json({"op": "setParameters", "parameters": [{"name": gain, "value": -1.0}], "id": "bad"})
+        answers = {op["op"]: op for op in (client.next_op({"parameterValues", "status"}) for _ in range(2))}
+        assert answers["status"]["level"] == 2 and f"{gain} = -1.0 refused" in answers["status"]["message"]
+        assert "nn.gamma_w" in answers["status"]["message"].split("refused: ", 1)[1]  # the node's own reason
+        assert [(p["name"], p["value"]) for p in answers["parameterValues"]["parameters"]] == [(gain, 5.0)]
+        run.wait_for_tick(run.ticks + 300)
+        run.proc.send_signal(signal.SIGINT)
+        client.close()
+    finally:
+        if run.proc.poll() is None:
+            run.proc.send_signal(signal.SIGINT)
+    assert run.wait(HANG_GUARD) == 128 + signal.SIGINT, run.stderr[-3000:]
+    changes = []
+    with AnyReader([run.out / "bag"], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
+        events = [c for c in reader.connections if c.topic == "/quad/parameter_events"]
+        for con, _, raw in reader.messages(events):
+            event = reader.deserialize(raw, con.msgtype)
+            changes += [(event.node, p.name, p.value.double_value) for p in event.changed_parameters]
+    assert changes == [("/position_controller", "nn.gamma_w", 5.0)]

@@ -13,6 +13,12 @@ connects without taking that client's subscription to it ("Unknown channel ID", 
 only a topic that appears later (a stranger's under /foreign, an ``extra_topics`` match) can meet
 that race, and a viewer that reconnects has it.
 
+Parameters (the protocol's parameter capability), when the recorder hands over a ``parameters``
+access (quad_lockstep.remote_parameters): the viewer lists and reads the graph's live parameters as
+``NODE.PARAM`` and sets them through the node's own ``/set_parameters``, so a change meets the
+checks of any client's; a refusal comes back as an error status with the node's reason, and the
+reply holds the value the node keeps.
+
 Back-pressure (docs/live_view.md): :meth:`LiveView.log` only queues the message for each
 subscribed client and returns; the SDK sends from its own threads. A client's queue holds
 ``backlog`` messages; when it is full the oldest is dropped (the SDK's policy for a slow client),
@@ -24,7 +30,7 @@ from __future__ import annotations
 import errno
 import socket
 import threading
-from typing import Any
+from typing import Any, Protocol
 
 from quad_bag.schema import message_definition
 
@@ -78,12 +84,53 @@ def check_address(host: str, port: int) -> None:
     raise LiveViewError(f"{where}: cannot listen there ({first.strerror or first})")
 
 
+class ParameterAccess(Protocol):
+    """What the live view needs of the graph's parameters (quad_lockstep.remote_parameters)."""
+
+    def live_names(self) -> list[str]: ...
+    def get(self, names: list[str]) -> dict[str, Any]: ...
+    def set(self, name: str, value: Any) -> str: ...
+
+
+class _ParameterListener:
+    """The server's parameter requests, answered from a ParameterAccess on the server's thread."""
+
+    def __init__(self, view: "LiveView", access: ParameterAccess) -> None:
+        self.view, self.access = view, access
+
+    def _as_parameters(self, values: dict[str, Any]) -> list[Any]:
+        sdk = self.view._sdk
+        return [sdk.Parameter(name, value=v, type=sdk.ParameterType.Float64 if isinstance(v, float) else
+                              sdk.ParameterType.Float64Array if isinstance(v, list) and v and
+                              all(isinstance(x, float) for x in v) else None) for name, v in values.items()]
+
+    def on_get_parameters(self, client: Any, param_names: list[str], request_id: str | None = None) -> list[Any]:
+        try:
+            return self._as_parameters(self.access.get(param_names or self.access.live_names()))
+        except RuntimeError as exc:
+            self.view.status(str(exc))
+            return []
+
+    def on_set_parameters(self, client: Any, parameters: list[Any], request_id: str | None = None) -> list[Any]:
+        names = []
+        for parameter in parameters:
+            try:
+                reason = self.access.set(parameter.name, parameter.get_value())
+            except RuntimeError as exc:
+                reason = str(exc)
+            if reason:
+                self.view.status(f"{parameter.name} = {parameter.get_value()!r} refused: {reason}")
+            names.append(parameter.name)
+        return self.on_get_parameters(client, names, request_id) if names else []
+
+
 class LiveView:
     """A Foxglove WebSocket server on ``host:port`` with a channel per topic added, in a foxglove
     Context of its own (nothing else in the process logs to it); ``topics`` (name -> type
     ``pkg/msg/Type``) are advertised before it listens."""
 
-    def __init__(self, host: str, port: int, topics: dict[str, str] | None = None, backlog: int = BACKLOG) -> None:
+    def __init__(self, host: str, port: int, topics: dict[str, str] | None = None, backlog: int = BACKLOG,
+                 parameters: ParameterAccess | None = None) -> None:
         # imported here: the processes that only check a recorder's parameters never load the SDK
         import foxglove
         self._sdk = foxglove
@@ -93,8 +140,11 @@ class LiveView:
         for topic, type_name in (topics or {}).items():
             self.add_topic(topic, type_name)
         try:
+            extra = {} if parameters is None else {
+                "capabilities": [foxglove.websocket.Capability.Parameters],
+                "server_listener": _ParameterListener(self, parameters)}
             self.server = foxglove.start_server(name=SERVER_NAME, host=host, port=port, context=self.context,
-                                                message_backlog_size=backlog)
+                                                message_backlog_size=backlog, **extra)
         except RuntimeError as exc:  # the SDK's FoxgloveError: "Failed to bind port: ..."
             check_address(host, port)  # our line for a bad host or a port in use
             raise LiveViewError(f"{format_address(host, port)}: {str(exc).split(': ', 1)[-1]}") from None
@@ -116,6 +166,10 @@ class LiveView:
     def log(self, topic: str, data: bytes, log_time: int) -> None:
         """Queue one message (CDR bytes) for the clients subscribed to ``topic``; never waits."""
         self._channels[topic][1].log(data, log_time=log_time)
+
+    def status(self, message: str) -> None:
+        """An error status to every client (a refused parameter change, with its reason)."""
+        self.server.publish_status(message, self._sdk.StatusLevel.Error)
 
     def close(self) -> None:
         """Stop the server (its clients see the connection close) without waiting for it: the SDK's

@@ -41,6 +41,7 @@ from quad_msgs_py.rates import LockstepRates
 from quad_msgs_py.validation import Conflict, Rejected
 from quad_lockstep.handshake import ABORT, CLOSED, PUBLISHED, RECORDS, RUNNING
 from quad_lockstep.ros_parameters import CheckedParameters, declare_parameters
+from quad_lockstep.remote_parameters import RemoteParameters
 from quad_lockstep.runner import run_node
 from quad_msgs_py.parameters import ConfigError, flatten
 from quad_msgs_py.run_status import EXIT_DISK_FULL, EXIT_FAILED, disk_full
@@ -87,7 +88,8 @@ class RecorderNode(CheckedParameters, Node):
         try:
             if self.params.live_view:  # the contract's topics advertised before a viewer can connect
                 self.live = LiveView(*parse_address(self.params.live_view),
-                                     topics={t.name: t.type for t in GRAPH_TOPICS if self.params.selects(t.name)})
+                                     topics={t.name: t.type for t in GRAPH_TOPICS if self.params.selects(t.name)},
+                                     parameters=RemoteParameters(self, list(NODE_NAMES)))
             self.writer = BagWriter(self.bag_path, self.params.compression, self.params.chunk_size)
         except (BagError, LiveViewError) as exc:
             if self.live is not None:
