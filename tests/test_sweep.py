@@ -7,6 +7,7 @@ temporary directory of its own, and the test checks that no process naming it ou
 from __future__ import annotations
 
 import contextlib
+import io
 import os
 import shutil
 import signal
@@ -117,11 +118,14 @@ def test_latin_hypercube_puts_one_point_in_every_stratum_of_every_axis():
         assert sorted((axis * 7).astype(int)) == list(range(7))
 
 
-def test_the_progress_line_counts_done_of_total_and_flights_not_done_and_a_note_gets_a_line_of_its_own():
-    import io
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
 
+
+def test_the_progress_line_counts_done_of_total_and_flights_not_done_and_a_note_gets_a_line_of_its_own():
     from quad_studies.sweep.progress import SweepProgress
-    stream = io.StringIO()
+    stream = _Terminal()
     progress = SweepProgress(5, 1, stream)  # one flight kept from an earlier run
     progress.update("done")
     progress.note("flight 3 (k): its worker died 1 time(s)")
@@ -132,6 +136,23 @@ def test_the_progress_line_counts_done_of_total_and_flights_not_done_and_a_note_
     assert lines[2].startswith("[sweep] flight 3 (k): its worker died 1 time(s)") and lines[2].endswith("\n")
     assert lines[3].startswith("[sweep] 3/5 flights, 1 not done,") and lines[3].endswith(" s left")
     assert stream.getvalue().endswith("\n")
+
+
+def test_off_a_terminal_the_progress_is_a_plain_line_each_tenth_of_the_flights_and_at_the_end():
+    from quad_studies.sweep.progress import SweepProgress
+    stream = io.StringIO()
+    progress = SweepProgress(40, 0, stream)
+    for i in range(37):
+        progress.update("done" if i % 10 else "diverged")
+        if i == 5:
+            progress.note("flight 5 (k): its worker died 1 time(s)")
+    progress.done()
+    text = stream.getvalue()
+    assert "\r" not in text
+    lines = text.splitlines()
+    counts = [int(line.split()[1].split("/")[0]) for line in lines if "flights," in line]
+    assert counts == [4, 8, 12, 16, 20, 24, 28, 32, 36, 37]  # each 10 % of 40, then the end
+    assert "[sweep] flight 5 (k): its worker died 1 time(s)" in lines and lines[-1].startswith("[sweep] 37/40 flights, 4 not done,")
 
 
 def test_run_table_crosses_configs_controllers_grid_samples_and_repeats_with_distinct_seeds(tmp_path):
