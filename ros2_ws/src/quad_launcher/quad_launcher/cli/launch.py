@@ -257,9 +257,10 @@ class Launch:
         self.children.append(Child(name, cmd, env, self.out / "logs" / f"{name}.log", self.progress.line))
 
     def _supervise(self, status_file: Path) -> Finding | None:
-        """Wait for the run to end (the simulator's exit, or with an external simulator every child's),
-        then for the others; returns what died, if anything did. A simulator still running
-        FINAL_GRACE s after it wrote ``status_file`` is stopped with the others."""
+        """Wait for the run to end (the simulator's exit, or an external simulator's final status in
+        ``status_file``), then up to STOP_GRACE s for the others; returns what died, if anything did.
+        A simulator still running FINAL_GRACE s after it wrote ``status_file`` is stopped with the
+        others."""
         simulator_here = self.args.composed or SIMULATOR not in self.externals
         main = self.children[-1] if simulator_here else None  # the simulator, or the composed graph
         ended_at = final_at = None
@@ -291,8 +292,10 @@ class Launch:
                         return died
                 if ended_at is None and main is not None and main.returncode is not None:
                     ended_at = time.monotonic()
-                if final_at is None and main is not None and status_file.is_file():
+                if final_at is None and status_file.is_file():
                     final_at = time.monotonic()
+                if ended_at is None and main is None and final_at is not None:
+                    ended_at = final_at  # an external simulator's end is its final status
                 if ended_at is None and final_at is not None and time.monotonic() - final_at > FINAL_GRACE:
                     print(f"[launch] the simulator still runs {FINAL_GRACE:g} s after its final status: "
                           "stopping it", file=sys.stderr)
