@@ -60,3 +60,13 @@ def inertial_velocity(state: np.ndarray, out: np.ndarray) -> None:
     out[0] = e[0] * u + e[1] * v + e[2] * w
     out[1] = e[3] * u + e[4] * v + e[5] * w
     out[2] = e[6] * u + e[7] * v + e[8] * w
+
+
+@kernel
+def world_acceleration(state: np.ndarray, specific_force: np.ndarray, gravity: float, out: np.ndarray) -> None:
+    """a = R f - g e3 into ``out`` (3,) [m/s^2], world frame (e3 up): the acceleration an
+    accelerometer's specific force f (body) [m/s^2] means, R of ``state``'s attitude."""
+    e = rotation_entries(state[3], state[4], state[5])
+    for i in range(3):
+        out[i] = e[3 * i] * specific_force[0] + e[3 * i + 1] * specific_force[1] + e[3 * i + 2] * specific_force[2]
+    out[2] -= gravity

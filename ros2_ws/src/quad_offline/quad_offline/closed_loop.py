@@ -80,7 +80,7 @@ def sense(sim_out: np.ndarray, force: bool, speeds: bool, sensed: np.ndarray) ->
 
 def measured_flags(position: object, attitude: object) -> np.ndarray:
     """The ``measured`` flags of :func:`lockstep`: (force, speeds) read by the position controller,
-    then by the attitude controller (their classes' ``measures``)."""
+    then by the attitude controller (each one's ``measures``: its class's, and what its parameters add)."""
     return np.array([float(t in c.measures) for c in (position, attitude) for t in (IMU, ROTOR_SPEEDS)])
 
 

@@ -29,7 +29,7 @@ from typing import ClassVar
 import numpy as np
 
 from quad_msgs_py.jit import Fields, controller_kernel, view1, view2
-from quad_msgs_py.kinematics import inertial_velocity, rotation_entries
+from quad_msgs_py.kinematics import inertial_velocity, rotation_entries, world_acceleration
 from quad_msgs_py.parameters import ParameterError, spec
 from quad_msgs_py.state import REF_ACCELERATION, REF_VELOCITY
 from quad_msgs_py.topics import IMU, ROTOR_SPEEDS
@@ -78,8 +78,7 @@ def indi_position_step(state: np.ndarray, reference: np.ndarray, buf: np.ndarray
     thrust = c[10] * squares  # T / m_bar
     for i in range(3):
         raw[i] = thrust * e[3 * i + 2]  # tau = (T / m) R e3
-        raw[3 + i] = e[3 * i] * force[0] + e[3 * i + 1] * force[1] + e[3 * i + 2] * force[2]  # R f
-    raw[5] -= c[9]  # a = R f - g e3
+    world_acceleration(state, force, c[9], raw[3:])  # a = R f - g e3
     low_pass(raw, view1(buf, lay, FILTER), view2(buf, lay, MEMORY), steps[0] == 0.0, filt)
     steps[0] += 1.0
     inertial_velocity(state, v)

@@ -9,12 +9,11 @@ from typing import ClassVar
 import numpy as np
 
 from quad_msgs_py.jit import controller_kernel, kernel, view1
-from quad_msgs_py.kinematics import rotation_entries
 from quad_mrac.controller_workspace import OUT, SENSED, SENSED_FORCE
 from quad_mrac.mrac_law import (CONCURRENT, GAINS, GRAVITY, MEASURED, NN_INPUTS_WITH_CONTROL, NN_INPUTS_WITHOUT_CONTROL,
                                 R, SCRATCH, TUNED_FIELDS, U, X_P, MracSetup, mrac_step, mrac_workspace, nn_inputs)
 from quad_mrac.position_controller_template import AdaptiveBaselineParams, PositionController
-from quad_msgs_py.kinematics import inertial_velocity
+from quad_msgs_py.kinematics import inertial_velocity, world_acceleration
 
 
 @kernel
@@ -31,11 +30,7 @@ def position_inputs(state: np.ndarray, reference: np.ndarray, buf: np.ndarray, l
     nn_inputs(state, buf, lay)
     gains = view1(buf, lay, GAINS)
     if gains[CONCURRENT] != 0.0:
-        f, a = view1(buf, lay, SENSED)[SENSED_FORCE], view1(buf, lay, MEASURED)
-        e = rotation_entries(state[3], state[4], state[5])
-        for i in range(3):
-            a[i] = e[3 * i] * f[0] + e[3 * i + 1] * f[1] + e[3 * i + 2] * f[2]
-        a[2] -= gains[GRAVITY]
+        world_acceleration(state, view1(buf, lay, SENSED)[SENSED_FORCE], gains[GRAVITY], view1(buf, lay, MEASURED))
 
 
 @controller_kernel
