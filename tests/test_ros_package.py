@@ -3,6 +3,7 @@ for every node and command, configs and docs in share/quad_run/ found from an in
 checked before any numba kernel compiles, a numba cache numba can write; and a colcon build into a
 temporary directory, run from its install."""
 import ast
+import json
 import os
 import re
 import subprocess
@@ -121,6 +122,40 @@ def test_the_numba_cache_is_in_the_environment_if_writable_else_in_the_user_cach
     blocked = tmp_path / "file"
     blocked.write_text("a file where the environment's var/ would be created")
     assert cache_dir(blocked, home, "abc") == home / "quad_mrac_numba" / "abc"
+
+
+KERNEL_MODULE = """from quad_msgs_py.jit import kernel
+
+
+@kernel
+def twice(x):
+    return 2.0 * x
+"""
+CALL = ("import json; from teamkernels.sub.k import twice; "
+        "print(json.dumps([twice(1.5), sum(twice.stats.cache_hits.values()), sum(twice.stats.cache_misses.values())]))")
+
+
+def test_a_copy_of_a_package_elsewhere_loads_the_kernels_another_copy_compiled_and_an_edit_compiles(tmp_path):
+    """A Ray worker's unpacked copy of our packages, or a colcon install, finds the cache of the source
+    tree: numba's place for a kernel is its module's path inside its package."""
+    def call(root: Path) -> list:
+        env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_LOCATOR_CLASSES"}
+        res = subprocess.run([PYTHON, "-c", CALL], capture_output=True, text=True, timeout=300,
+                             env=dict(env, NUMBA_CACHE_DIR=str(tmp_path / "numba"), PYTHONPATH=str(root)))
+        assert res.returncode == 0, res.stderr[-2000:]
+        return json.loads(res.stdout)
+
+    for root in (tmp_path / "a", tmp_path / "b"):
+        (root / "teamkernels" / "sub").mkdir(parents=True)
+        (root / "teamkernels" / "__init__.py").touch()
+        (root / "teamkernels" / "sub" / "__init__.py").touch()
+        (root / "teamkernels" / "sub" / "k.py").write_text(KERNEL_MODULE)
+    assert call(tmp_path / "a") == [3.0, 0, 1]  # compiled
+    assert call(tmp_path / "b") == [3.0, 1, 0]  # the same source elsewhere: loaded
+    assert [p.relative_to(tmp_path / "numba").parent for p in compiled_kernels(tmp_path / "numba")] == [
+        Path("teamkernels") / "sub"]
+    (tmp_path / "b" / "teamkernels" / "sub" / "k.py").write_text(KERNEL_MODULE.replace("2.0", "3.0"))
+    assert call(tmp_path / "b") == [4.5, 0, 1]  # an edited copy compiles its own
 
 
 def compiled_kernels(cache: Path) -> list[Path]:

@@ -18,6 +18,7 @@ from typing import Mapping
 import numpy as np
 import numba
 from numba import njit, types
+from numba.core.caching import UserProvidedCacheLocator
 
 
 def sources_digest() -> str:
@@ -50,10 +51,31 @@ def cache_dir(prefix: Path, user_cache: Path, digest: str) -> Path:
     return prefix / "var" / name if _writable(prefix / "var" / name) else user_cache / name
 
 
+class PackageCacheLocator(UserProvidedCacheLocator):
+    """numba's locator for ``NUMBA_CACHE_DIR``, with a kernel's place in it named by its module's
+    path inside its package (``quad_offline/``) instead of a hash of the absolute directory. So the
+    same sources anywhere (a Ray worker's unpacked copy, a colcon install, a worktree) find the
+    kernels another process compiled; numba's content hash of the file still tells a changed one."""
+
+    @classmethod
+    def get_suitable_cache_subpath(cls, py_file: str) -> str:
+        directory = Path(py_file).resolve().parent
+        top = directory
+        while (top.parent / "__init__.py").exists():
+            top = top.parent
+        if not (top / "__init__.py").exists():  # a module outside any package: numba's own rule
+            return super().get_suitable_cache_subpath(py_file)
+        return str(directory.relative_to(top.parent))
+
+
 if not os.environ.get("NUMBA_CACHE_DIR"):
     _user_cache = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
     numba.config.CACHE_DIR = os.environ["NUMBA_CACHE_DIR"] = str(cache_dir(Path(sys.prefix), _user_cache,
                                                                            sources_digest()))
+if not os.environ.get("NUMBA_CACHE_LOCATOR_CLASSES"):
+    # ours first, then numba's own after its user-provided one (for a kernel we cannot place)
+    numba.config.CACHE_LOCATOR_CLASSES = os.environ["NUMBA_CACHE_LOCATOR_CLASSES"] = \
+        f"{__name__}.PackageCacheLocator,InTreeCacheLocator,UserWideCacheLocator,IPythonCacheLocator,ZipCacheLocator"
 
 kernel = njit(cache=True, nogil=True)
 
