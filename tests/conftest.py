@@ -7,8 +7,10 @@ fixtures. Every rclpy graph the tests start in this process stays on this machin
 """
 import json
 import os
+import re
 import signal
 import subprocess
+from pathlib import Path
 
 import pytest
 
@@ -16,6 +18,7 @@ import rclpy
 from rclpy.context import Context
 
 from quad_launcher.domain import DomainLease
+from quad_lockstep.run_token import RUN_NONCE_ENV, RUN_TOKEN_ENV
 from quad_run.paths import CONFIG_DIR, ROOT
 
 PYTHON = str(ROOT / ".venv" / "bin" / "python")  # the interpreter of subprocess runs (scripts/bootstrap.sh)
@@ -27,7 +30,24 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 if signal.getsignal(signal.SIGINT) == signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
-__all__ = ["CONFIG", "PYTHON", "ROOT", "flown_against_offline", "in_namespace", "refusal"]
+__all__ = ["CONFIG", "EXTERNAL_LINE", "PYTHON", "ROOT", "external_env", "flown_against_offline", "in_namespace",
+           "refusal"]
+
+
+# The launcher's line for a node it leaves to the user (--external): what that node's process needs.
+EXTERNAL_LINE = re.compile(r"\[launch\] waiting up to \S+ s for external node '(?P<node>\w+)': start it with "
+                           r"ROS_DOMAIN_ID=(?P<domain>\d+) ROS_AUTOMATIC_DISCOVERY_RANGE=(?P<range>\w+) "
+                           r"QUAD_MRAC_RUN_TOKEN=\$\(cat (?P<token_file>\S+)\) QUAD_MRAC_RUN_NONCE=(?P<nonce>[0-9a-f]+) "
+                           r"FASTRTPS_DEFAULT_PROFILES_FILE=(?P<profiles>\S+) and (?P<args>.*)$")
+
+
+def external_env(waiting: re.Match) -> dict[str, str]:
+    """The run token the launcher drew, from the file its line names (only its owner may read it),
+    the run's nonce and its Fast DDS profiles file, from its line."""
+    token_file = Path(waiting["token_file"])
+    assert token_file.stat().st_mode & 0o777 == 0o600
+    return {RUN_TOKEN_ENV: token_file.read_text().strip(), RUN_NONCE_ENV: waiting["nonce"],
+            "FASTRTPS_DEFAULT_PROFILES_FILE": waiting["profiles"]}
 
 
 def refusal(out, *args: str) -> tuple[int, list[str]]:

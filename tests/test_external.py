@@ -12,12 +12,14 @@ import numpy as np
 import pytest
 from mcap_ros2.reader import read_ros2_messages
 from quad_msgs_py.parameters import ConfigError
-from quad_lockstep.run_token import RUN_NONCE_ENV, RUN_TOKEN_ENV
+from quad_lockstep.run_token import RUN_TOKEN_ENV
 from quad_msgs_py.topics import graph_name, in_namespace
 from quad_launcher.domain import DOMAIN_RANGE, DomainLease
 from quad_launcher.graph import check_namespace
 from rosbags.highlevel import AnyReader
 from scipy.spatial.transform import Rotation
+
+from conftest import EXTERNAL_LINE, external_env
 
 pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
 
@@ -28,12 +30,6 @@ EXAMPLE = ROOT / "examples" / "pd_position_controller"
 # The vehicle's mass until 35 s in config/paper_T10.yaml (1.2 x 0.063 kg). A PD has no integral action:
 # with the article's m_bar = 0.0315 kg its thrust would hold 42 % of the weight, so it gets the true mass.
 TRUE_MASS = 1.2 * 0.063
-WAITING = re.compile(r"\[launch\] waiting up to \S+ s for external node '(?P<node>\w+)': start it with "
-                     r"ROS_DOMAIN_ID=(?P<domain>\d+) ROS_AUTOMATIC_DISCOVERY_RANGE=(?P<range>\w+) "
-                     r"QUAD_MRAC_RUN_TOKEN=\$\(cat (?P<token_file>\S+)\) QUAD_MRAC_RUN_NONCE=(?P<nonce>[0-9a-f]+) "
-                     r"and (?P<args>.*)$")
-
-
 class Launcher:
     """scripts/launch.py in the background; its stderr lines collected, the --external line awaited."""
 
@@ -51,7 +47,7 @@ class Launcher:
     def _read(self) -> None:
         for line in self.proc.stderr:
             self.lines.append(line)
-            match = WAITING.search(line.rstrip("\n"))
+            match = EXTERNAL_LINE.search(line.rstrip("\n"))
             if match and self.waiting is None:
                 self.waiting = match
                 self._announced.set()
@@ -68,18 +64,10 @@ class Launcher:
         return code, "".join(self.lines)
 
 
-def run_token(waiting: re.Match) -> dict[str, str]:
-    """The run token the launcher drew, from the file its line names (only its owner may read it),
-    and the run's nonce, from its line."""
-    token_file = Path(waiting["token_file"])
-    assert token_file.stat().st_mode & 0o777 == 0o600
-    return {RUN_TOKEN_ENV: token_file.read_text().strip(), RUN_NONCE_ENV: waiting["nonce"]}
-
-
 def start_example(waiting: re.Match) -> subprocess.Popen:
     """The example controller as its own process, with what the launcher's line says it needs."""
     env = dict(os.environ, ROS_DOMAIN_ID=waiting["domain"], ROS_AUTOMATIC_DISCOVERY_RANGE=waiting["range"],
-               PYTHONPATH=str(EXAMPLE), **run_token(waiting))
+               PYTHONPATH=str(EXAMPLE), **external_env(waiting))
     return subprocess.Popen([PYTHON, "-m", "pd_position_controller.node", *waiting["args"].split()], env=env,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
@@ -136,7 +124,7 @@ def test_the_simulator_too_can_be_external_and_the_run_completes_with_its_bag(tm
     launcher = Launcher("--external", "simulator", "--duration", "0.3", "--out", str(out))
     waiting = launcher.wait_for_external()
     env = dict(os.environ, ROS_DOMAIN_ID=waiting["domain"], ROS_AUTOMATIC_DISCOVERY_RANGE=waiting["range"],
-               **run_token(waiting))
+               **external_env(waiting))
     simulator = subprocess.run([PYTHON, "-m", "quad_sim.nodes.simulator_node", *waiting["args"].split()], env=env,
                                capture_output=True, text=True, timeout=900)
     code, stderr = launcher.finish()

@@ -4,7 +4,6 @@ one, the launcher with every other node and the recorder on the other, over DDS 
 namespaces."""
 import json
 import os
-import re
 import subprocess
 import sys
 import threading
@@ -13,17 +12,14 @@ from pathlib import Path
 import pytest
 
 from quad_launcher.domain import DomainLease
-from quad_lockstep.run_token import RUN_NONCE_ENV, RUN_TOKEN_ENV
+from quad_lockstep.run_token import RUN_TOKEN_ENV
+
+from conftest import EXTERNAL_LINE, external_env
 
 pytestmark = pytest.mark.slow
 
 ROOT = Path(__file__).resolve().parents[1]
 HANG_GUARD = 900.0  # s: minutes on a loaded machine are fine
-WAITING = re.compile(r"ROS_DOMAIN_ID=(?P<domain>\d+) ROS_AUTOMATIC_DISCOVERY_RANGE=(?P<range>\w+) "
-                     r"QUAD_MRAC_RUN_TOKEN=\$\(cat (?P<token_file>\S+)\) QUAD_MRAC_RUN_NONCE=(?P<nonce>[0-9a-f]+) "
-                     r"and (?P<args>.*)$")
-
-
 def ip(*args: str) -> None:
     subprocess.run(["ip", *args], check=True, capture_output=True, text=True)
 
@@ -75,18 +71,17 @@ def test_a_run_spread_over_two_hosts_keeps_its_handshake_and_flies_equal_to_the_
     def read() -> None:
         for line in launcher.stderr:
             lines.append(line)
-            if WAITING.search(line):
+            if EXTERNAL_LINE.search(line):
                 announced.set()
         announced.set()
     reader = threading.Thread(target=read, daemon=True)
     reader.start()
     try:
         assert announced.wait(HANG_GUARD)  # a hang guard only
-        waiting = next((m for m in map(WAITING.search, lines) if m), None)
+        waiting = next((m for m in map(EXTERNAL_LINE.search, lines) if m), None)
         assert waiting is not None, "".join(lines)[-3000:]
         host_b = {**env, "ROS_DOMAIN_ID": waiting["domain"], "ROS_AUTOMATIC_DISCOVERY_RANGE": waiting["range"],
-                  "ROS_STATIC_PEERS": address_a, RUN_TOKEN_ENV: Path(waiting["token_file"]).read_text().strip(),
-                  RUN_NONCE_ENV: waiting["nonce"]}
+                  "ROS_STATIC_PEERS": address_a, **external_env(waiting)}
         simulator = subprocess.run(["ip", "netns", "exec", b, sys.executable, "-m", "quad_sim.nodes.simulator_node",
                                     *waiting["args"].split()], env=host_b, capture_output=True, text=True,
                                    timeout=HANG_GUARD)

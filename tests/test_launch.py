@@ -550,10 +550,13 @@ def test_a_live_change_from_a_client_is_recorded_at_its_tick_and_flies_again_off
 
 
 def test_a_paused_recorder_holds_the_simulator_back_and_the_bag_loses_nothing(tmp_path):
-    """The recorder SIGSTOPped for a few seconds (a slow disk, a swapped-out process) while the graph
-    flies on: the simulator stops within RECORDER_WINDOW ticks of the bag (its progress line says
-    so) and goes on once the recorder does; the run ends done with every message in the bag."""
+    """The recorder SIGSTOPped (a slow disk, a swapped-out process) while the graph flies on, for
+    longer than Fast DDS's own participant lease: the simulator stops within RECORDER_WINDOW ticks of
+    the bag (its progress line says so) and goes on once the recorder does; the run ends done with
+    every message in the bag. With Fast DDS's 20 s lease the writers forgot the recorder and never
+    sent it the backlog: the run's lease comes from its input_timeout."""
     from quad_faults.run import Run
+    from quad_launcher.graph import FASTDDS_ANNOUNCEMENT, FASTDDS_LEASE
     # input_timeout: a guard against a recorder that is gone; a loaded machine's resumed recorder took
     # more than the default 10 s to take its 250-tick backlog (measured beside a second test suite)
     run = Run(tmp_path / "paused", "--duration", "10", "--set", "simulator.progress_period=0.05",
@@ -565,6 +568,7 @@ def test_a_paused_recorder_holds_the_simulator_back_and_the_bag_loses_nothing(tm
         run.held.clear()
         recorder.suspend()
         assert run.held.wait(timeout=900.0), run.stderr[-3000:]  # a hang guard only
+        time.sleep(FASTDDS_LEASE + 2 * FASTDDS_ANNOUNCEMENT + 4.0)  # the fault: a stall past DDS's default lease
     finally:
         if recorder is not None:
             recorder.resume()

@@ -139,16 +139,52 @@ def prepare(config: str | Path | Sequence[str | Path], overrides: Iterable[str],
 
 DISCOVERY_RANGES = ("localhost", "subnet")  # ROS_AUTOMATIC_DISCOVERY_RANGE values launch.py offers
 
+FASTDDS_PROFILES_ENV = "FASTRTPS_DEFAULT_PROFILES_FILE"  # Fast DDS 2.x, the one rmw_fastrtps of Jazzy ships
+FASTDDS_PROFILES_FILE = "fastdds_profiles.xml"  # in the run's output directory
+FASTDDS_LEASE = 20.0  # Fast DDS's own participant lease duration [s]
+FASTDDS_ANNOUNCEMENT = 3.0  # its period of a participant's liveliness announcements [s]
+
+
+def participant_lease(input_timeout: float) -> float:
+    """The DDS participant lease duration [s] of a run: DDS forgets a participant it has not heard
+    from for that long, and a writer then drops that participant's readers; a volatile reader it
+    meets again gets only new samples. So no participant may be forgotten while the lockstep still
+    waits for it (``input_timeout``, plus two announcement periods: the last one heard may be that old
+    when the process stalls). With Fast DDS's 20 s, a recorder stopped for 30 s was never sent its
+    250-tick backlog and the run waited out its input_timeout (measured)."""
+    return max(FASTDDS_LEASE, input_timeout + 2 * FASTDDS_ANNOUNCEMENT)
+
+
+def fastdds_profile(lease: float) -> str:
+    """A Fast DDS XML profiles file whose default participant has the lease duration ``lease`` [s]
+    (rmw_fastrtps starts every participant from the default profile)."""
+    whole = int(-(-lease // 1))
+    return f"""<?xml version="1.0" encoding="UTF-8" ?>
+<profiles xmlns="http://www.eprosima.com">
+  <participant profile_name="quad_mrac_participant" is_default_profile="true">
+    <rtps>
+      <builtin>
+        <discovery_config>
+          <leaseDuration><sec>{whole}</sec></leaseDuration>
+        </discovery_config>
+      </builtin>
+    </rtps>
+  </participant>
+</profiles>
+"""
+
 
 def child_environment(domain_id: int, log_dir: Path, extra: dict[str, str] | None = None,
-                      discovery: str = "localhost", static_peers: str = "") -> dict[str, str]:
+                      discovery: str = "localhost", static_peers: str = "",
+                      profiles: Path | None = None) -> dict[str, str]:
     """The environment of every node process: the venv as the ament prefix, its own domain,
     discovery on this machine only unless ``discovery`` = "subnet" (and ``static_peers``: the
     semicolon-separated hosts of ROS_STATIC_PEERS, reached whatever the range), unbuffered output,
     and the run token (quad_lockstep.run_token: the run's handshake and status messages are signed
     with it): a fresh one, or the launcher's own QUAD_MRAC_RUN_TOKEN so that a node started by hand
     can take part. The user's own ROS_LOCALHOST_ONLY / ROS_STATIC_PEERS / discovery range never
-    leak in."""
+    leak in. ``profiles``: the Fast DDS profiles file of the run (:func:`fastdds_profile`), unless the
+    user names one of their own."""
     if discovery not in DISCOVERY_RANGES:
         raise ConfigError(f"discovery range {discovery!r}: allowed {' | '.join(DISCOVERY_RANGES)}")
     env = dict(os.environ)
@@ -156,6 +192,8 @@ def child_environment(domain_id: int, log_dir: Path, extra: dict[str, str] | Non
         env.pop(key, None)
     if static_peers:
         env["ROS_STATIC_PEERS"] = static_peers
+    if profiles is not None and not env.get(FASTDDS_PROFILES_ENV):
+        env[FASTDDS_PROFILES_ENV] = str(profiles)
     env.update(AMENT_PREFIX_PATH=sys.prefix, ROS_DISTRO="jazzy", ROS_DOMAIN_ID=str(domain_id),
                ROS_AUTOMATIC_DISCOVERY_RANGE=discovery.upper(), RMW_IMPLEMENTATION="rmw_fastrtps_cpp",
                # synchronous publication: the writer delivers in the publishing thread; asynchronous

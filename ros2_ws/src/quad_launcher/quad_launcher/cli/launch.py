@@ -54,8 +54,9 @@ from pathlib import Path
 from quad_bag.live_view import DEFAULT_HOST, LiveViewError, check_address, format_address, parse_address
 from quad_run.paths import DEFAULT_CONFIG, RUNS_DIR
 from quad_launcher.domain import DOMAIN_RANGE, DomainBusy, DomainLease
-from quad_launcher.graph import (DISCOVERY_RANGES, NODE_MODULES, check_namespace, child_environment,
-                                     composed_command, node_class, node_command, prepare, ros_args)
+from quad_launcher.graph import (DISCOVERY_RANGES, FASTDDS_PROFILES_ENV, FASTDDS_PROFILES_FILE, NODE_MODULES,
+                                 check_namespace, child_environment, composed_command, fastdds_profile, node_class,
+                                 node_command, participant_lease, prepare, ros_args)
 from quad_launcher.outcome import CHECKED, Finding, final, forced_status, verdict
 from quad_launcher.run_metrics import run_metrics_from_status
 from quad_launcher.shm import ShmLedger
@@ -205,8 +206,10 @@ class Launch:
             signal.signal(sig, self._on_signal)
         ids = DOMAIN_RANGE if args.domain_id is None else range(args.domain_id, args.domain_id + 1)
         with DomainLease(ids=ids, namespace=args.namespace) as lease:
+            profiles = out / FASTDDS_PROFILES_FILE
+            profiles.write_text(fastdds_profile(participant_lease(setup.run.simulator.input_timeout)))
             env = child_environment(lease.id, (out / "logs" / "ros").resolve(), discovery=args.discovery,
-                                    static_peers=args.static_peers)
+                                    static_peers=args.static_peers, profiles=profiles.resolve())
             print(f"[launch] {'composed' if args.composed else 'one process per node'}, ROS_DOMAIN_ID={lease.id}, "
                   + (f"namespace {args.namespace}, " if args.namespace else "")
                   + f"output {out}" + (f", bag {self.bag}" if self.bag else ", no bag"), file=sys.stderr)
@@ -215,7 +218,8 @@ class Launch:
             for name in self.externals:
                 print(f"[launch] waiting up to {self.discovery_timeout:g} s for external node '{name}': "
                       f"start it with ROS_DOMAIN_ID={lease.id} ROS_AUTOMATIC_DISCOVERY_RANGE={args.discovery.upper()} "
-                      f"{RUN_TOKEN_ENV}=$(cat {token_file}) {RUN_NONCE_ENV}={env[RUN_NONCE_ENV]} and "
+                      f"{RUN_TOKEN_ENV}=$(cat {token_file}) {RUN_NONCE_ENV}={env[RUN_NONCE_ENV]} "
+                      f"{FASTDDS_PROFILES_ENV}={env[FASTDDS_PROFILES_ENV]} and "
                       f"{' '.join(ros_args(params_file, name, namespace=args.namespace))}", file=sys.stderr)
             if args.composed:
                 self._start("graph", composed_command(params_file, self.bag is not None, args.namespace,
