@@ -30,7 +30,7 @@ def run(script: str, *args, env=None) -> subprocess.CompletedProcess:
 
 def test_every_implementation_is_found_without_a_list_of_them():
     assert list(POSITION_CONTROLLERS) == ["baseline", "case1", "case2", "indi", "l1_se3", "pid", "pid_nn", "se3"]
-    assert list(ATTITUDE_CONTROLLERS) == ["indi", "l1_se3", "mrac_nn", "pid", "se3"]
+    assert list(ATTITUDE_CONTROLLERS) == ["indi", "l1_se3", "mrac_nn", "pid", "relaxed_hover", "se3"]
     # ours (a test's own instrument, such as test_indi's rope, registers beside them in its process)
     assert [e for e in PLANT_EFFECTS if PLANT_EFFECTS[e].__module__.startswith("quad_sim.")] == ["none"]
     assert {"figure_eight", "hover", "step"} <= set(TRAJECTORIES)

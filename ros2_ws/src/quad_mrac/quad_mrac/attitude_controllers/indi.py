@@ -119,17 +119,24 @@ class IndiAttitudeController(AttitudeController):
 
     def specs(self) -> dict:
         """The workspace fields {name: (shape, value)} of the INDI law (after the head's)."""
-        own, rotor, rate = self.own, self.params.rotor, self.rates.attitude_rate
-        if not own.cutoff < 0.5 * rate:
-            raise ParameterError("attitude_controller", "indi.cutoff", own.cutoff,
-                                 f"< attitude_rate / 2 = {0.5 * rate!r} Hz")
-        gains = np.array([*own.k_xi, *own.k_omega, *self.params.nominal_inertia, rate])
-        model = np.array([rotor.thrust_coefficient, rotor.speed_min, rotor.speed_max])
-        return {**head_specs(), "gains": (gains.shape, gains), "rotor": ((3,), model),
-                "mixer": ((4, 4), mixer_matrix(rotor)), "spin": ((4,), np.array(rotor.spin)),
-                "intact": ((4,), np.ones(4)), "filter": ((5,), butterworth(own.cutoff, rate)),
-                "memory": ((9, 2), None), "raw": ((9,), None), "filtered": ((9,), None), "previous": ((3,), None),
-                "wrench": ((4,), None), "error": ((3,), None), "steps": ((1,), None)}
+        return indi_attitude_specs(self.own, self.params, self.rates)
 
     def build(self):
         return indi_attitude_step, INDI.workspace(self.specs())
+
+
+def indi_attitude_specs(own: IndiAttitudeParams, params, rates) -> dict:
+    """The workspace fields {name: (shape, value)} of the INDI law (after the head's) for its
+    parameters ``own``, the node's ``params`` (AttitudeControllerParams) and ``rates``; a law that
+    flies INDI inside its own step (quad_mrac.attitude_controllers.relaxed_hover) lays them out too."""
+    rotor, rate = params.rotor, rates.attitude_rate
+    if not own.cutoff < 0.5 * rate:
+        raise ParameterError("attitude_controller", "indi.cutoff", own.cutoff,
+                             f"< attitude_rate / 2 = {0.5 * rate!r} Hz")
+    gains = np.array([*own.k_xi, *own.k_omega, *params.nominal_inertia, rate])
+    model = np.array([rotor.thrust_coefficient, rotor.speed_min, rotor.speed_max])
+    return {**head_specs(), "gains": (gains.shape, gains), "rotor": ((3,), model),
+            "mixer": ((4, 4), mixer_matrix(rotor)), "spin": ((4,), np.array(rotor.spin)),
+            "intact": ((4,), np.ones(4)), "filter": ((5,), butterworth(own.cutoff, rate)),
+            "memory": ((9, 2), None), "raw": ((9,), None), "filtered": ((9,), None), "previous": ((3,), None),
+            "wrench": ((4,), None), "error": ((3,), None), "steps": ((1,), None)}

@@ -1,0 +1,148 @@
+"""Flight after the loss of a rotor (quad_mrac.rotor_loss, attitude mode `relaxed_hover`): the pair
+that flies, the detector's missing share, the reduced-attitude model of Mueller and D'Andrea and its
+LQR against hand derivations; the detection on the presets (the loss found, no false alarm), and the
+mode through the graph, bit for bit as offline, with its parameters refused in one line."""
+import math
+
+import numpy as np
+import pytest
+
+from conftest import CONFIG, ROOT, flown_against_offline, refusal
+from quad_msgs_py.rotor import ROTOR_POSITIONS
+from quad_msgs_py.vehicle_params import RotorParams
+from quad_mrac.rotor_loss import (SPIN_MIN, SPIN_RATIO, flying_pair, gain_table, missing_shares, moment_arms,
+                                  reduced_attitude_model, spin_grid, table_row)
+from quad_offline.closed_loop import ClosedLoop
+from quad_run.run_config import load_run_config
+from quad_studies.relaxed_hover import relaxed_hover
+
+LAW = ["position_controller.mode=indi", "attitude_controller.mode=relaxed_hover", "simulator.imu.publish=true"]
+INERTIA = (2.9e-5, 3.585e-5, 5.0e-5)  # the shipped nominal inertia [kg m^2]
+ARM = RotorParams().arm_offset
+
+
+def test_the_pair_that_flies_is_the_other_diagonal_with_one_spin_and_the_lost_rotors_partner_idles():
+    spin = RotorParams().spin
+    for lost in range(4):
+        a, b, idle = flying_pair(lost)
+        assert sorted((a, b, idle, lost)) == [0, 1, 2, 3]
+        np.testing.assert_array_equal(ROTOR_POSITIONS[a], -ROTOR_POSITIONS[b])
+        np.testing.assert_array_equal(ROTOR_POSITIONS[idle], -ROTOR_POSITIONS[lost])
+        assert spin[a] == spin[b] == -spin[lost]
+    assert flying_pair(1) == (2, 0, 3)  # rotor 2 lost: rotors 3 and 1 fly, rotor 4 idles (1-based)
+
+
+def test_the_missing_share_is_the_part_of_a_rotors_modelled_moment_the_residual_shows():
+    """lambda_i = e . m_i / |m_i|^2: 1 for rotor 2's whole moment (l f_2 (1, 1)), -1 for its diagonal
+    partner (its moment is the opposite one), 0 for rotors 1 and 3 (theirs is orthogonal), 0.3 for
+    30 % of it; a rotor with no modelled thrust shows nothing."""
+    arms, thrusts, out = moment_arms(ARM), np.array([0.2, 0.15, 0.2, 0.15]), np.empty(4)
+    m2 = ARM * 0.15 * np.array([1.0, 1.0])
+    missing_shares(m2[0], m2[1], thrusts, arms, out)
+    np.testing.assert_allclose(out, [0.0, 1.0, 0.0, -1.0], atol=1e-12)
+    missing_shares(0.3 * m2[0], 0.3 * m2[1], thrusts, arms, out)
+    np.testing.assert_allclose(out, [0.0, 0.3, 0.0, -0.3], atol=1e-12)
+    missing_shares(m2[0], m2[1], np.array([0.2, 0.0, 0.2, 0.15]), arms, out)
+    assert out[1] == 0.0
+
+
+def test_the_reduced_attitude_model_is_the_jacobian_of_eulers_equation_and_the_axis_kinematics():
+    """At p = q = 0, n = e_z, any r: the finite-difference Jacobian of Omega_dot = J^-1 (d u -
+    Omega x J Omega) (roll, pitch) and n_dot = -Omega x n (x, y; n_z = sqrt(1 - n_x^2 - n_y^2))."""
+    j, d = np.array(INERTIA), moment_arms(ARM)[flying_pair(1)[0]]
+
+    def f(s, u, r):
+        w = np.array([s[0], s[1], r])
+        n = np.array([s[2], s[3], math.sqrt(1.0 - s[2] ** 2 - s[3] ** 2)])
+        w_dot = (np.array([d[0] * u, d[1] * u, 0.0]) - np.cross(w, j * w)) / j
+        return np.array([w_dot[0], w_dot[1], *(-np.cross(w, n))[:2]])
+
+    for r in (-300.0, -4.0, 0.0, 25.0):
+        a, b = reduced_attitude_model(INERTIA, d, r)
+        h = 1e-6
+        jac = np.column_stack([(f(h * e, 0.0, r) - f(-h * e, 0.0, r)) / (2 * h) for e in np.eye(4)])
+        np.testing.assert_allclose(a, jac, rtol=1e-6, atol=1e-6)
+        np.testing.assert_allclose(b[:, 0], (f(np.zeros(4), h, r) - f(np.zeros(4), -h, r)) / (2 * h), rtol=1e-6)
+
+
+def test_without_spin_the_axis_across_the_pair_cannot_be_controlled_and_with_spin_it_can():
+    """The paper's point: one thrust difference moves the axis about d only, rank 2 of 4 at r = 0;
+    the spin couples the rest in, rank 4."""
+    d = moment_arms(ARM)[0]
+    for r, rank in ((0.0, 2), (-1.0, 4), (-300.0, 4)):
+        a, b = reduced_attitude_model(INERTIA, d, r)
+        ctrb = np.hstack([np.linalg.matrix_power(a, k) @ b for k in range(4)])
+        assert np.linalg.matrix_rank(ctrb, tol=1e-9 * np.abs(ctrb).max()) == rank, r
+
+
+def test_the_gain_table_stabilises_the_model_at_its_spins_and_a_rate_finds_its_nearest_row():
+    table, grid, arms = gain_table(INERTIA, ARM, 2.0, 0.1, 0.1), spin_grid(), moment_arms(ARM)
+    assert len(table) == 4 * 2 * len(grid)
+    for lost in range(4):
+        for r in (-250.0, -30.0, -1.0, 2.0, 500.0):
+            row = table_row(lost, r)
+            spin = grid[row % len(grid)]
+            assert abs(math.log(spin / abs(r))) <= 0.5 * math.log(SPIN_RATIO) + 1e-12
+            assert (row // len(grid)) == 2 * lost + (r >= 0.0)
+            a, b = reduced_attitude_model(INERTIA, arms[flying_pair(lost)[0]], math.copysign(spin, r))
+            assert np.linalg.eigvals(a - b @ table[row][None, :]).real.max() < 0.0
+    assert table_row(1, 0.0) == 3 * len(grid) and grid[0] == SPIN_MIN  # below the grid: its first row
+
+
+AFTER_DROP = ["simulator.rotors.change_time=40.0", "simulator.integrator=rk4"]  # rotor 2 lost at base mass
+
+
+def flown(preset: str, *sets: str):
+    cfg = load_run_config([CONFIG, ROOT / "config" / "scenarios" / f"{preset}.yaml"], [*LAW, *sets])
+    return cfg, ClosedLoop(cfg).run()
+
+
+def test_the_loss_after_the_payload_drop_is_found_within_30_ms_and_the_vehicle_flies_on_spinning():
+    """rotor_failure with rotor 2 lost at 40 s, after the mass step (base mass, RK4 steps): rotor 2 found lost 20-30 ms after it
+    stops (the 20 Hz filter's lag and the 5 ms hold), nothing found before; the run ends `done`, and
+    the yaw rate, given up, follows the yaw balance's first-order spin-up r(t) = r_bar (1 -
+    e^{-(t - t_d) / tau}) of quad_studies.relaxed_hover (r_bar, tau = J_z / gamma) within 5 %."""
+    cfg, result = flown("rotor_failure", *AFTER_DROP)
+    assert result.status == "done", result.reason
+    s, fail = result.series, cfg.simulator.rotors.change_time
+    lost = s.attitude_x_ref[:, 0]
+    found = int(np.argmax(lost > 0.0))
+    assert lost[found] == 2.0 and np.all(lost[found:] == 2.0) and np.all(lost[:found] == 0.0)
+    assert 0.020 <= s.t[found] - fail <= 0.030, s.t[found] - fail
+    vehicle = cfg.simulator.vehicle
+    hover = relaxed_hover(vehicle, vehicle.mass, vehicle.inertia, 0.0)
+    predicted = hover.r * (1.0 - math.exp(-(s.t[-1] - s.t[found]) / hover.spin_up_s))
+    assert s.state_true[-1, 11] == pytest.approx(predicted, rel=0.05)
+
+
+@pytest.mark.parametrize("preset", ["noisy_sensors", "rotor_70", "dryden_moderate"])
+def test_no_rotor_is_found_lost_where_none_is(preset):
+    """The nearest misses of docs/rotor_loss.md: odometry noise, turbulence, and rotor 2 at 70 %
+    (its steady share is the 30 % it misses, under the threshold of 40 %)."""
+    _, result = flown(preset)
+    assert result.status == "done", result.reason
+    assert not result.series.attitude_x_ref[:, 0].any()
+
+
+@pytest.mark.parametrize("given,line", [
+    (["--set", "attitude_controller.relaxed_hover.threshold=0"],
+     "attitude_controller: parameter 'relaxed_hover.threshold' = 0.0 is invalid; allowed: float > 0.0"),
+    (["--set-at", "1.0", "attitude_controller.relaxed_hover.hold=-0.001"],
+     "attitude_controller: parameter 'relaxed_hover.hold' = -0.001 is invalid; allowed: float >= 0.0"),
+], ids=["threshold-at-start", "hold-live"])
+def test_a_bad_detector_parameter_is_refused_in_one_line_at_start_and_as_a_live_change(tmp_path, given, line):
+    assert refusal(tmp_path / "bad", *(a for s in LAW for a in ("--set", s)), *given) == (2, [f"simulate.py: {line}"])
+
+
+@pytest.mark.slow
+def test_the_relaxed_hover_flies_through_the_graph_as_offline_bit_for_bit(tmp_path):
+    """Rotor 2 lost at 0.3 s in the climb, the detector armed from the start and its threshold changed
+    live at 0.2 s: found lost and flown on its pair within the 0.4 s run, every signal as offline."""
+    early = ["simulator.rotors.change_time=0.3", "attitude_controller.relaxed_hover.arm_time=0.0"]
+    m = flown_against_offline(tmp_path / "run", "rotor_failure", [*LAW, *AFTER_DROP, *early],
+                              "attitude_controller.relaxed_hover.threshold=0.45", "composed")
+    assert m["attitude_mode"] == "relaxed_hover"
+    _, offline = flown("rotor_failure", *AFTER_DROP, *early, "simulator.duration=0.4",  # the graph's bits
+                       "attitude_controller.relaxed_hover.threshold=0.45")
+    lost = offline.series.attitude_x_ref[:, 0]
+    assert lost[-1] == 2.0 and 0.3 < offline.series.t[np.argmax(lost > 0.0)] < 0.36
