@@ -89,20 +89,18 @@ def test_the_gain_table_stabilises_the_model_at_its_spins_and_a_rate_finds_its_n
     assert table_row(1, 0.0) == 3 * len(grid) and grid[0] == SPIN_MIN  # below the grid: its first row
 
 
-AFTER_DROP = ["simulator.rotors.change_time=40.0", "simulator.integrator=rk4"]  # rotor 2 lost at base mass
-
-
 def flown(preset: str, *sets: str):
     cfg = load_run_config([CONFIG, ROOT / "config" / "scenarios" / f"{preset}.yaml"], [*LAW, *sets])
     return cfg, ClosedLoop(cfg).run()
 
 
 def test_the_loss_after_the_payload_drop_is_found_within_30_ms_and_the_vehicle_flies_on_spinning():
-    """rotor_failure with rotor 2 lost at 40 s, after the mass step (base mass, RK4 steps): rotor 2 found lost 20-30 ms after it
-    stops (the 20 Hz filter's lag and the 5 ms hold), nothing found before; the run ends `done`, and
-    the yaw rate, given up, follows the yaw balance's first-order spin-up r(t) = r_bar (1 -
-    e^{-(t - t_d) / tau}) of quad_studies.relaxed_hover (r_bar, tau = J_z / gamma) within 5 %."""
-    cfg, result = flown("rotor_failure", *AFTER_DROP)
+    """rotor_failure_after_drop (rotor 2 from 40 s, after the mass step: base mass): rotor 2 found
+    lost 20-30 ms after it stops (the 20 Hz filter's lag and the 5 ms hold), nothing found before;
+    the run ends `done`, and the yaw rate, given up, follows the yaw balance's first-order spin-up
+    r(t) = r_bar (1 - e^{-(t - t_d) / tau}) of quad_studies.relaxed_hover (r_bar, tau = J_z / gamma)
+    within 5 %. It does not hold position (docs/rotor_loss.md: why)."""
+    cfg, result = flown("rotor_failure_after_drop")
     assert result.status == "done", result.reason
     s, fail = result.series, cfg.simulator.rotors.change_time
     lost = s.attitude_x_ref[:, 0]
@@ -139,10 +137,10 @@ def test_the_relaxed_hover_flies_through_the_graph_as_offline_bit_for_bit(tmp_pa
     """Rotor 2 lost at 0.3 s in the climb, the detector armed from the start and its threshold changed
     live at 0.2 s: found lost and flown on its pair within the 0.4 s run, every signal as offline."""
     early = ["simulator.rotors.change_time=0.3", "attitude_controller.relaxed_hover.arm_time=0.0"]
-    m = flown_against_offline(tmp_path / "run", "rotor_failure", [*LAW, *AFTER_DROP, *early],
+    m = flown_against_offline(tmp_path / "run", "rotor_failure_after_drop", [*LAW, *early],
                               "attitude_controller.relaxed_hover.threshold=0.45", "composed")
     assert m["attitude_mode"] == "relaxed_hover"
-    _, offline = flown("rotor_failure", *AFTER_DROP, *early, "simulator.duration=0.4",  # the graph's bits
+    _, offline = flown("rotor_failure_after_drop", *early, "simulator.duration=0.4",  # the graph's bits
                        "attitude_controller.relaxed_hover.threshold=0.45")
     lost = offline.series.attitude_x_ref[:, 0]
     assert lost[-1] == 2.0 and 0.3 < offline.series.t[np.argmax(lost > 0.0)] < 0.36
