@@ -65,7 +65,8 @@ def relaxed_hover_step(state: np.ndarray, command: np.ndarray, buf: np.ndarray, 
     """`indi` into OUT; once a rotor is lost, the relaxed hover's torques instead."""
     indi_attitude_step(state, command, buf, lay)
     c, rotor, filt = view1(buf, lay, GAINS), view1(buf, lay, ROTOR), view1(buf, lay, FILTERED)
-    status, shares, thrusts, arms = view1(buf, lay, STATUS), view1(buf, lay, SHARES), view1(buf, lay, THRUSTS), view2(buf, lay, ARMS)
+    status, shares, thrusts = view1(buf, lay, STATUS), view1(buf, lay, SHARES), view1(buf, lay, THRUSTS)
+    arms = view2(buf, lay, ARMS)
     detector, telemetry = view1(buf, lay, DETECTOR), view1(buf, lay, X_REF)
     speeds = view1(buf, lay, SENSED)[SENSED_SPEEDS]
     tick = view1(buf, lay, STEPS)[0] - 1.0
