@@ -89,6 +89,13 @@ def test_the_gain_table_stabilises_the_model_at_its_spins_and_a_rate_finds_its_n
     assert table_row(1, 0.0) == 3 * len(grid) and grid[0] == SPIN_MIN  # below the grid: its first row
 
 
+def test_a_process_builds_each_gain_table_once_and_no_flight_can_change_it():
+    table = gain_table(INERTIA, ARM, 2.0, 0.1, 0.1)
+    assert gain_table(INERTIA, ARM, 2.0, 0.1, 0.1) is table and not table.flags.writeable
+    other = gain_table(INERTIA, ARM, 2.0, 0.1, 0.2)  # another weight: its own table
+    assert other is not table and not np.array_equal(other, table)
+
+
 def flown(preset: str, *sets: str):
     cfg = load_run_config([CONFIG, ROOT / "config" / "scenarios" / f"{preset}.yaml"], [*LAW, *sets])
     return cfg, ClosedLoop(cfg).run()

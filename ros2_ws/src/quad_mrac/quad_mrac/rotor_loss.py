@@ -29,6 +29,7 @@ builds up over J_z / gamma, docs/rotor_loss.md), from a table over |r| in geomet
 """
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -77,10 +78,14 @@ def spin_grid() -> np.ndarray:
     return SPIN_MIN * SPIN_RATIO ** np.arange(SPIN_STEPS)
 
 
-def gain_table(inertia, arm_offset: float, rate_scale: float, axis_scale: float, thrust_scale: float) -> np.ndarray:
-    """(4 * 2 * SPIN_STEPS, 4): the LQR gains K per lost rotor, sign of r (-, +) and |r| of
+@functools.lru_cache(maxsize=8)
+def gain_table(inertia: tuple[float, float, float], arm_offset: float, rate_scale: float, axis_scale: float,
+               thrust_scale: float) -> np.ndarray:
+    """(4 * 2 * SPIN_STEPS, 4), read-only: the LQR gains K per lost rotor, sign of r (-, +) and |r| of
     :func:`spin_grid`, with Bryson's weights (ours) Q = diag(1 / rate_scale^2 (twice),
-    1 / axis_scale^2 (twice)), R = 1 / thrust_scale^2."""
+    1 / axis_scale^2 (twice)), R = 1 / thrust_scale^2. Its 1,488 Riccati solutions take seconds, so
+    a process keeps the tables it built: a study's next flight, or the launcher's offline check after
+    its warm-up, takes the same one."""
     arms, grid = moment_arms(arm_offset), spin_grid()
     q = np.diag([rate_scale ** -2] * 2 + [axis_scale ** -2] * 2)
     rows = []
@@ -90,7 +95,9 @@ def gain_table(inertia, arm_offset: float, rate_scale: float, axis_scale: float,
             for spin in grid:
                 a, b = reduced_attitude_model(inertia, arms[a_rotor], sign * spin)
                 rows.append(lqr_gain(a, b, q, thrust_scale ** -2))
-    return np.array(rows)
+    table = np.array(rows)
+    table.setflags(write=False)
+    return table
 
 
 @kernel

@@ -121,7 +121,7 @@ class RelaxedHoverAttitudeController(AttitudeController):
         own, params, dt = self.own, self.params, self.rates.tick_dt
         rotor, inertia = params.rotor, params.nominal_inertia
         detector = np.array([own.threshold, round(own.hold / dt), round(own.arm_time / dt)])
-        table = gain_table(inertia, rotor.arm_offset, own.rate_scale, own.axis_scale, own.thrust_scale)
+        table = gain_table(tuple(inertia), rotor.arm_offset, own.rate_scale, own.axis_scale, own.thrust_scale)
         specs = {**indi_attitude_specs(params.modes["indi"], params, self.rates),
                  "detector": ((3,), detector), "arms": ((4, 2), moment_arms(rotor.arm_offset)),
                  "lqr": (table.shape, table),
