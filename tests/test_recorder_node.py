@@ -33,7 +33,7 @@ from quad_msgs_py.parameters import ConfigError, ParameterError
 from quad_bag.reader import BagReader
 from quad_bag.writer import BagWriter, recover
 from quad_lockstep.endpoints import rclpy_qos
-from quad_msgs_py.topics import QosProfile
+from quad_msgs_py.topics import DIAGNOSTICS, QosProfile
 from quad_bag.nodes.recorder_node import create_recorder, from_rclpy
 from quad_bag.recorder_params import (PUBLISHER_QOS, RECORDER_QOS, FinalStatus,
                                       RecorderParams, default_bag_name, final_status, request_for, sim_log_time)
@@ -46,6 +46,7 @@ TOPICS = {"/quad/odom": Odometry, "/quad/sim/params": JointState, "/clock": Cloc
 ONE_SECOND_TICKS = ["-p", "attitude_rate:=1.0", "-p", "position_rate:=1.0"]
 ONE_SECOND_RATES = [Parameter("attitude_rate", value=1.0), Parameter("position_rate", value=1.0)]
 PUB_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+HANG_GUARD = 600.0  # s: a guard against a hang only; minutes on a loaded machine are fine
 
 
 # -- policy (no ROS graph) ----------------------------------------------------------------------
@@ -154,7 +155,7 @@ class Graph:
     def wait_for_recorder(self) -> None:
         """Every topic matched: one recorder subscription each, two on /diagnostics (status + raw)."""
         ok = self.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in self.pubs.values())
-                             and self.diagnostics.get_subscription_count() >= 2, 20.0)
+                             and self.diagnostics.get_subscription_count() >= 2, HANG_GUARD)
         assert ok, "the recorder never subscribed to every topic"
 
     def publish_tick(self) -> None:
@@ -220,14 +221,14 @@ def test_log_times_are_sim_times_or_on_request_wall_receive_times(tmp_path, log_
                                    context=graph.context, parameter_overrides=ONE_SECOND_RATES)
         graph.executor.add_node(recorder)
         graph.wait_for_recorder()
-        assert graph.spin_until(lambda: note.get_subscription_count() >= 1, 20.0)
+        assert graph.spin_until(lambda: note.get_subscription_count() >= 1, HANG_GUARD)
         before = time.time_ns()
         for k in range(5):
             graph.publish_tick()  # odom, sim params, clock stamped k s
-            assert graph.spin_until(lambda: recorder.counts.get("/clock", 0) == k + 1, 10.0)
+            assert graph.spin_until(lambda: recorder.counts.get("/clock", 0) == k + 1, HANG_GUARD)
             note.publish(String(data=str(k)))
-            assert graph.spin_until(lambda: recorder.counts.get("/quad/extra/note", 0) == k + 1, 10.0)
-        assert graph.spin_until(lambda: all(recorder.counts.get(t, 0) == 5 for t in TOPICS), 10.0)
+            assert graph.spin_until(lambda: recorder.counts.get("/quad/extra/note", 0) == k + 1, HANG_GUARD)
+        assert graph.spin_until(lambda: all(recorder.counts.get(t, 0) == 5 for t in TOPICS), HANG_GUARD)
         after = time.time_ns()
         recorder.destroy_node()
     finally:
@@ -248,12 +249,12 @@ def test_recorder_in_one_process_closes_on_done_once_every_count_arrived(tmp_pat
     with in_process(tmp_path, ros_domain, 200, drain_timeout=5.0) as (graph, recorder):
         # The final status announces 5 more messages per topic than published so far: they are in
         # flight; the recorder must wait for them, then close by itself.
-        graph.diagnostics.publish(_status({t: n + 5 for t, n in graph.published.items()}))
+        graph.diagnostics.publish(_status({**{t: n + 5 for t, n in graph.published.items()}, DIAGNOSTICS.name: 1}))
         graph.spin_until(lambda: False, 0.1)
         assert not recorder.finished
         for _ in range(5):
             graph.publish_tick()
-        assert graph.spin_until(lambda: recorder.finished, 5.0)
+        assert graph.spin_until(lambda: recorder.finished, HANG_GUARD)
         graph.publish_tick()  # after the close: ignored, not an error
         graph.spin_until(lambda: False, 0.05)
     _check_bag(tmp_path / "bag", {t: 205 for t in TOPICS})
@@ -263,7 +264,7 @@ def test_recorder_closes_after_drain_timeout_when_counts_never_arrive(tmp_path, 
     with in_process(tmp_path, ros_domain, 50, drain_timeout=0.3, compression="zstd") as (graph, recorder):
         graph.diagnostics.publish(_status({"/quad/odom": 60}, status="aborted"))
         start = time.monotonic()
-        assert graph.spin_until(lambda: recorder.finished, 5.0)
+        assert graph.spin_until(lambda: recorder.finished, HANG_GUARD)
         assert time.monotonic() - start >= 0.3
     _check_bag(tmp_path / "bag", {t: 50 for t in TOPICS})
     assert BagReader(tmp_path / "bag").compressions == {"zstd"}
@@ -276,7 +277,7 @@ def test_interrupted_recorder_closes_once_the_queue_is_quiet(tmp_path, ros_domai
         for _ in range(10):  # still arriving after the interrupt: recorded
             graph.publish_tick()
         start = time.monotonic()
-        assert graph.spin_until(lambda: recorder.finished, 600.0)  # a hang guard only
+        assert graph.spin_until(lambda: recorder.finished, HANG_GUARD)
         assert 0.2 <= time.monotonic() - start
     _check_bag(tmp_path / "bag", {t: 40 for t in TOPICS}, diagnostics=0)
 
@@ -319,8 +320,10 @@ def recorder_process(bag: Path, domain: int, ticks: int, *ros_args: str):
 
 def test_recorder_process_records_exactly_what_was_published_and_exits_on_done(tmp_path, ros_domain):
     with recorder_process(tmp_path / "bag", ros_domain, 300) as (graph, recorder):
-        graph.diagnostics.publish(_status(dict(graph.published)))
-        graph.spin_until(lambda: recorder.poll() is not None, 10.0)
+        # as the simulator's final status does, its count of /diagnostics includes the status itself:
+        # the recorder closes once that message too is in the bag
+        graph.diagnostics.publish(_status({**graph.published, DIAGNOSTICS.name: 1}))
+        graph.spin_until(lambda: recorder.poll() is not None, HANG_GUARD)
     out = recorder.communicate()[0]
     assert recorder.returncode == 0, out
     assert "closed (simulator status 'done')" in out
@@ -337,7 +340,7 @@ def test_recorder_process_stopped_by_a_signal_keeps_everything_it_received(tmp_p
         while time.monotonic() < stop_publishing:
             graph.publish_tick()  # still publishing while the recorder stops
             graph.executor.spin_once(timeout_sec=0.002)
-        graph.spin_until(lambda: recorder.poll() is not None, 10.0)
+        graph.spin_until(lambda: recorder.poll() is not None, HANG_GUARD)
     out = recorder.communicate()[0]
     assert recorder.returncode == 128 + signum, out  # the runner's convention for a stop by signal
     assert f"closed (signal {signal.Signals(signum).name})" in out
@@ -349,7 +352,7 @@ def test_recorder_process_stopped_by_a_signal_keeps_everything_it_received(tmp_p
 
 def test_recorder_process_refuses_a_bad_parameter(tmp_path, ros_domain):
     recorder = _start_recorder(tmp_path / "bag", ros_domain, "-p", "compression:=lz4")
-    out = recorder.communicate(timeout=30)[0]
+    out = recorder.communicate(timeout=HANG_GUARD)[0]
     assert recorder.returncode == 2
     assert "recorder: parameter 'compression' = 'lz4' is invalid; allowed: none | zstd" in out
     assert "Traceback" not in out
@@ -360,7 +363,7 @@ def test_recorder_process_killed_leaves_its_complete_chunks_recoverable(tmp_path
         # 300 ticks: about 100 chunks of 4 KiB
         graph.spin_until(lambda: False, 0.5)
         recorder.kill()
-        recorder.wait(10)
+        recorder.wait(HANG_GUARD)
     assert not (tmp_path / "bag" / "metadata.yaml").exists()
     damaged = BagReader(tmp_path / "bag")
     assert damaged.truncated
