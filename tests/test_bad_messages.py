@@ -720,6 +720,11 @@ def test_a_strangers_clock_one_tick_ahead_moves_no_nodes_time_and_the_bag_keeps_
     every message, the stranger is named, and the bag's /clock is the graph's, every tick once."""
     r = intruder_case("clock-ahead", tmp_path / "ahead")
     assert r["status"] == "done" and r["ticks"] == 500 and not r["bag_missing"] and r["sent"] > 100, r
-    assert r["exit_code"] == 1 and r["foreign"].get(CLOCK.name, 0) >= r["sent"]  # flagged, kept apart
-    clock = BagReader(tmp_path / "ahead" / "bag").stacked(CLOCK.name)
-    assert codecs.stamp_rows(clock.data).tolist() == [k * MS for k in range(500)]
+    assert r["exit_code"] == 1  # flagged
+    bag = BagReader(tmp_path / "ahead" / "bag")
+    assert codecs.stamp_rows(bag.stacked(CLOCK.name).data).tolist() == [k * MS for k in range(500)]
+    # kept apart, in the order sent from its first (on tick 100's odometry): all of them but those
+    # still in flight when the run's own messages were all in and the bag closed
+    apart = codecs.stamp_rows(bag.stacked(FOREIGN_PREFIX + CLOCK.name).data).tolist()
+    assert apart and apart == [(k + 1) * MS for k in range(100, 100 + len(apart))]
+    assert len(apart) == r["foreign"][CLOCK.name] <= r["sent"]
