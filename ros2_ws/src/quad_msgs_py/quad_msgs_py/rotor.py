@@ -76,6 +76,14 @@ def clamped_thrusts(wrench: np.ndarray, mixer_inv: np.ndarray, thrust_min: float
 
 
 @kernel
+def rotor_thrust(speed: float, speed_min: float, speed_max: float, thrust_coefficient: float) -> tuple:
+    """(w, b w^2): a rotor's speed ``speed`` clamped to [speed_min, speed_max] [rad/s] and the thrust
+    it gives at it [N]."""
+    w = min(max(speed, speed_min), speed_max)
+    return w, thrust_coefficient * w * w
+
+
+@kernel
 def wrench_from_rotor_speeds(speeds: np.ndarray, speed_min: float, speed_max: float, mixer: np.ndarray,
                              thrust_coefficient: float, spin: np.ndarray, efficiency: np.ndarray,
                              wrench: np.ndarray) -> float:
@@ -87,8 +95,8 @@ def wrench_from_rotor_speeds(speeds: np.ndarray, speed_min: float, speed_max: fl
         wrench[j] = 0.0
     gyro_speed = 0.0
     for i in range(4):
-        w = min(max(speeds[i], speed_min), speed_max)
-        t = efficiency[i] * (thrust_coefficient * w * w)
+        w, thrust = rotor_thrust(speeds[i], speed_min, speed_max, thrust_coefficient)
+        t = efficiency[i] * thrust
         for j in range(4):
             wrench[j] += mixer[j, i] * t
         gyro_speed -= spin[i] * w

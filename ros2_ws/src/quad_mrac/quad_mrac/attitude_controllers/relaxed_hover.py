@@ -31,6 +31,7 @@ import numpy as np
 from quad_msgs_py.jit import Fields, controller_kernel, view1, view2
 from quad_msgs_py.kinematics import rotation_entries
 from quad_msgs_py.parameters import spec
+from quad_msgs_py.rotor import rotor_thrust
 from quad_msgs_py.state import ATT_PITCH, ATT_ROLL, ATT_THRUST, ATT_YAW
 from quad_msgs_py.topics import ROTOR_SPEEDS
 from quad_mrac.attitude_controller_template import AttitudeController
@@ -71,8 +72,7 @@ def relaxed_hover_step(state: np.ndarray, command: np.ndarray, buf: np.ndarray, 
     speeds = view1(buf, lay, SENSED)[SENSED_SPEEDS]
     tick = view1(buf, lay, STEPS)[0] - 1.0
     for i in range(4):
-        w = min(max(speeds[i], rotor[1]), rotor[2])
-        thrusts[i] = rotor[0] * w * w
+        thrusts[i] = rotor_thrust(speeds[i], rotor[1], rotor[2], rotor[0])[1]
     missing_shares(filt[6] - c[6] * filt[3], filt[7] - c[7] * filt[4], thrusts, arms, shares)
     best = 0
     for i in range(1, 4):
