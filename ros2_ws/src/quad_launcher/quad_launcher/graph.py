@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import math
 import os
 import re
 import sys
@@ -158,14 +159,13 @@ def participant_lease(input_timeout: float) -> float:
 def fastdds_profile(lease: float) -> str:
     """A Fast DDS XML profiles file whose default participant has the lease duration ``lease`` [s]
     (rmw_fastrtps starts every participant from the default profile)."""
-    whole = int(-(-lease // 1))
     return f"""<?xml version="1.0" encoding="UTF-8" ?>
 <profiles xmlns="http://www.eprosima.com">
   <participant profile_name="quad_mrac_participant" is_default_profile="true">
     <rtps>
       <builtin>
         <discovery_config>
-          <leaseDuration><sec>{whole}</sec></leaseDuration>
+          <leaseDuration><sec>{math.ceil(lease)}</sec></leaseDuration>
         </discovery_config>
       </builtin>
     </rtps>
