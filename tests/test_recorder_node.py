@@ -30,7 +30,7 @@ from std_msgs.msg import String
 from mcap_ros2.reader import read_ros2_messages
 
 from quad_msgs_py.parameters import ConfigError, ParameterError
-from quad_bag.reader import BagReader
+from quad_bag.reader import BagError, BagReader
 from quad_bag.writer import BagWriter, recover
 from quad_lockstep.endpoints import rclpy_qos
 from quad_msgs_py.topics import DIAGNOSTICS, QosProfile
@@ -360,15 +360,23 @@ def test_recorder_process_refuses_a_bad_parameter(tmp_path, ros_domain):
 
 def test_recorder_process_killed_leaves_its_complete_chunks_recoverable(tmp_path, ros_domain):
     with recorder_process(tmp_path / "bag", ros_domain, 300, "-p", "chunk_size:=4096") as (graph, recorder):
-        # 300 ticks: about 100 chunks of 4 KiB
-        graph.spin_until(lambda: False, 0.5)
+        # 300 ticks: about 100 chunks of 4 KiB. Killed once its complete chunks on disk hold 90 % of them
+        written = {"messages": 0}
+
+        def on_disk() -> bool:
+            try:
+                written["messages"] = sum(BagReader(tmp_path / "bag").counts().values())
+            except BagError:  # not created yet, or not yet a readable start
+                return False
+            return written["messages"] > 0.9 * 300 * len(TOPICS)
+        assert graph.spin_until(on_disk, HANG_GUARD)
         recorder.kill()
         recorder.wait(HANG_GUARD)
     assert not (tmp_path / "bag" / "metadata.yaml").exists()
     damaged = BagReader(tmp_path / "bag")
     assert damaged.truncated
     kept = damaged.counts()
-    assert sum(kept.values()) > 0.9 * 300 * len(TOPICS)  # at most the chunk being filled is lost
+    assert sum(kept.values()) >= written["messages"]  # the kill loses at most the chunk being filled
     result = recover(tmp_path / "bag")
     assert result.counts == kept
     _check_bag(tmp_path / "bag", {t: kept[t] for t in TOPICS}, diagnostics=0)
