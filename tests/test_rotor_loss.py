@@ -18,13 +18,17 @@ from quad_mrac.attitude_controller_template import AttitudeControllerParams
 from quad_mrac.attitude_controllers import make_attitude_controller
 from quad_mrac.attitude_controllers.relaxed_hover import RelaxedHoverParams
 from quad_mrac.flatness import attitude_from_acceleration
+from quad_mrac.position_controller_template import PositionControllerParams
+from quad_mrac.position_controllers import make_position_controller
+from quad_mrac.position_controllers.indi import IndiPositionParams
 from quad_mrac.rotor_loss import (SPIN_MIN, SPIN_RATIO, flying_pair, gain_table, missing_shares, moment_arms,
                                   pair_command, reduced_attitude_model, spin_grid, table_row)
 from quad_offline.closed_loop import ClosedLoop
+from quad_offline.experiments import LAWS
 from quad_run.run_config import load_run_config
 from quad_studies.relaxed_hover import relaxed_hover
 
-LAW = ["position_controller.mode=indi", "attitude_controller.mode=relaxed_hover", "simulator.imu.publish=true"]
+LAW = LAWS["relaxed_hover"]
 INERTIA = (2.9e-5, 3.585e-5, 5.0e-5)  # the shipped nominal inertia [kg m^2]
 ARM = RotorParams().arm_offset
 
@@ -160,7 +164,7 @@ def test_the_loss_after_the_payload_drop_is_found_within_30_ms_and_the_vehicle_f
     lost 20-30 ms after it stops (the 20 Hz filter's lag and the 5 ms hold), nothing found before;
     the run ends `done`, and the yaw rate, given up, follows the yaw balance's first-order spin-up
     r(t) = r_bar (1 - e^{-(t - t_d) / tau}) of quad_studies.relaxed_hover (r_bar, tau = J_z / gamma)
-    within 5 %. It does not hold position (docs/rotor_loss.md: why)."""
+    within 5 %. On the eight it does not hold position (docs/rotor_loss.md: why)."""
     cfg, result = after_drop
     assert result.status == "done", result.reason
     s, fail = result.series, cfg.simulator.rotors.change_time
@@ -174,19 +178,71 @@ def test_the_loss_after_the_payload_drop_is_found_within_30_ms_and_the_vehicle_f
     assert s.state_true[-1, 11] == pytest.approx(predicted, rel=0.05)
 
 
-def test_after_the_loss_the_pair_is_commanded_at_most_its_share_and_the_position_stays_within_13_m(after_drop):
+def test_after_the_loss_the_pair_is_commanded_at_most_its_share_and_the_eight_stays_within_6_5_m(after_drop):
     """From the detection on, rotors 1 and 3 are commanded together no more than thrust_share times
     their most thrust, 2 b w_max^2 (without the outer loop they reach all of it), and the position RMS
-    from r over 45-65 s stays under 13 m (measured 11.9 m; 14.7 m with the command's yaw,
+    from r over 45-65 s stays under 6.5 m (measured 5.53 m; 11.9 m without the spin knee,
     docs/rotor_loss.md)."""
     cfg, result = after_drop
     s = result.series
     found = int(np.argmax(s.attitude_x_ref[:, 0] > 0.0))
     most = RelaxedHoverParams().thrust_share * 2.0 * thrust_limits(cfg.attitude_controller.rotor)[1]
     assert (s.rotor_thrusts[found + 1:, 0] + s.rotor_thrusts[found + 1:, 2]).max() <= most * (1 + 1e-12)
-    late = s.t >= 45.0
-    rms = math.sqrt(np.mean(np.sum((s.state_true[late, :3] - s.reference[late, :3]) ** 2, axis=1)))
-    assert rms < 13.0, rms
+    assert late_rms(result, 45.0) < 6.5
+
+
+def late_rms(result, start: float) -> float:
+    """The RMS distance from r [m] from ``start`` to the end of the run."""
+    s = result.series
+    late = s.t >= start
+    return math.sqrt(np.mean(np.sum((s.state_true[late, :3] - s.reference[late, :3]) ** 2, axis=1)))
+
+
+def hovering(*sets: str):
+    """rotor_failure_after_drop on a hover at (1, 0, 1.1) m (config/scenarios/hover.yaml), flown offline."""
+    files = [CONFIG, ROOT / "config" / "scenarios" / "hover.yaml", ROOT / "config" / "scenarios" / "rotor_failure_after_drop.yaml"]
+    return ClosedLoop(load_run_config(files, [*LAW, *sets])).run()
+
+
+def test_the_spin_knee_scales_the_horizontal_gains_by_its_square_and_itself_above_it_and_nothing_else():
+    """u of (17), (20) with spin_knee r_k = 20 rad/s against r_k = 0, on one state and reference:
+    at |r| = 40 rad/s the difference in X and Y is (K_x / 4 - K_x) e_x + (K_v / 2 - K_v) e_v (s = 1/2),
+    none in Z; at |r| = 15 rad/s, under the knee, none at all."""
+    gains = IndiPositionParams()
+    reference = np.zeros(10)
+    reference[:3] = (0.4, -0.3, 1.2)
+    reference[4:7] = (0.5, 0.2, 0.0)
+    for r, s in ((-40.0, 0.5), (15.0, 1.0)):
+        state = np.zeros(12)
+        state[11] = r
+        u = [make_position_controller(PositionControllerParams(mode="indi", modes={"indi": IndiPositionParams(spin_knee=knee)}),
+                                      LockstepRates()).update(state, reference).copy() for knee in (0.0, 20.0)]
+        for i in range(2):
+            expected = (s * s - 1.0) * gains.kp[i] * reference[i] + (s - 1.0) * gains.kd[i] * reference[4 + i]
+            assert u[1][i] - u[0][i] == pytest.approx(expected, abs=1e-14)
+        assert u[1][2] == u[0][2]
+
+
+def test_on_a_hover_the_presets_vehicle_holds_its_position_after_the_recovery():
+    """The preset's vehicle (base mass, the pair at 1.06 times its weight) holding a hover when rotor 2
+    stops: found lost within 30 ms, the run ends `done`, and once it has climbed back (from 55 s) it
+    stays within 0.5 m of r, 0.25 m RMS over 60-65 s (measured 0.20 m at most, 0.08 m RMS, spinning at
+    -288 rad/s at 65 s; docs/rotor_loss.md)."""
+    result = hovering()
+    assert result.status == "done", result.reason
+    s = result.series
+    assert 0.020 <= s.t[int(np.argmax(s.attitude_x_ref[:, 0] > 0.0))] - 40.0 <= 0.030
+    after = s.t >= 55.0
+    assert np.linalg.norm(s.state_true[after, :3] - s.reference[after, :3], axis=1).max() < 0.5
+    assert late_rms(result, 60.0) < 0.25
+
+
+def test_without_the_spin_knee_the_same_hover_drifts_metres_off():
+    """The same flight with the position loop's gains held as the spin grows (spin_knee = 0): more
+    than 2 m RMS from r over 60-65 s (measured 9.03 m): the knee is what holds the position above."""
+    result = hovering("position_controller.indi.spin_knee=0.0")
+    assert result.status == "done", result.reason
+    assert late_rms(result, 60.0) > 2.0
 
 
 def test_behind_the_se3_position_loop_a_lighter_vehicle_holds_its_relaxed_hover_within_a_metre():
@@ -197,10 +253,7 @@ def test_behind_the_se3_position_loop_a_lighter_vehicle_holds_its_relaxed_hover_
     _, result = flown("rotor_failure_after_drop", "position_controller.mode=se3",
                       "simulator.scenario.event_mass_scale=[0.8]")
     assert result.status == "done", result.reason
-    s = result.series
-    late = s.t >= 45.0
-    rms = math.sqrt(np.mean(np.sum((s.state_true[late, :3] - s.reference[late, :3]) ** 2, axis=1)))
-    assert rms < 1.0, rms
+    assert late_rms(result, 45.0) < 1.0
 
 
 @pytest.mark.parametrize("preset", ["noisy_sensors", "rotor_70", "dryden_moderate"])
@@ -227,8 +280,10 @@ def test_a_bad_detector_parameter_is_refused_in_one_line_at_start_and_as_a_live_
 @pytest.mark.slow
 def test_the_relaxed_hover_flies_through_the_graph_as_offline_bit_for_bit(tmp_path):
     """Rotor 2 lost at 0.3 s in the climb, the detector armed from the start and its threshold changed
-    live at 0.2 s: found lost and flown on its pair within the 0.4 s run, every signal as offline."""
-    early = ["simulator.rotors.change_time=0.3", "attitude_controller.relaxed_hover.arm_time=0.0"]
+    live at 0.2 s: found lost and flown on its pair within the 0.4 s run, every signal as offline;
+    the spin knee at 0.5 rad/s, under the yaw rate on some of its ticks, so its scale flies too."""
+    early = ["simulator.rotors.change_time=0.3", "attitude_controller.relaxed_hover.arm_time=0.0",
+             "position_controller.indi.spin_knee=0.5"]
     m = flown_against_offline(tmp_path / "run", "rotor_failure_after_drop", [*LAW, *early],
                               "attitude_controller.relaxed_hover.threshold=0.45", "composed")
     assert m["attitude_mode"] == "relaxed_hover"
@@ -236,3 +291,4 @@ def test_the_relaxed_hover_flies_through_the_graph_as_offline_bit_for_bit(tmp_pa
                        "attitude_controller.relaxed_hover.threshold=0.45")
     lost = offline.series.attitude_x_ref[:, 0]
     assert lost[-1] == 2.0 and 0.3 < offline.series.t[np.argmax(lost > 0.0)] < 0.36
+    assert np.abs(offline.series.state_true[:, 11]).max() > 0.5

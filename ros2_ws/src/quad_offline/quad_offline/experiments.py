@@ -44,9 +44,10 @@ COMPARATORS: dict[str, list[str]] = {  # the field's laws beside the article's (
                "position_controller.l1_se3.l1.engage_time=5.0", "attitude_controller.l1_se3.l1.engage_time=5.0"],
     # both loops incremental; the simulator publishes the accelerometer and rotor speeds they read
     "indi": ["position_controller.mode=indi", "attitude_controller.mode=indi", "simulator.imu.publish=true"],
-    # indi until a rotor is found lost, then the relaxed hover on the remaining pair (docs/rotor_loss.md)
+    # indi until a rotor is found lost, then the relaxed hover on the remaining pair, the position
+    # loop softer as the spin grows (docs/rotor_loss.md)
     "relaxed_hover": ["position_controller.mode=indi", "attitude_controller.mode=relaxed_hover",
-                      "simulator.imu.publish=true"],
+                      "position_controller.indi.spin_knee=20.0", "simulator.imu.publish=true"],
 }
 LAWS = {**EXPERIMENTS, **LEARNING, **COMPARATORS}
 """Every law a study flies by name: the article's experiments, a learning option, then the comparators."""

@@ -20,6 +20,12 @@ the increment makes irrelevant in steady state; b is the thrust coefficient the 
 reference carries no jerk or snap, so the law has no angular-rate or angular-acceleration
 feed-forward (the attitude part, quad_mrac.attitude_controllers.indi); the gains are the se3 mode's
 (rotorpy's) with K_a = 0, so the two laws differ by the increment alone.
+
+Ours, for flight on a spinning pair of rotors (docs/rotor_loss.md): above a yaw rate |r| = r_k
+(`spin_knee`, 0 for never) the horizontal gains fall as s = r_k / |r|, K_x by s^2 and K_v by s, so
+the loop's bandwidth falls as 1/|r| at its damping ratio. A spinning body turns its thrust axis by
+precession, at a rate its moment over J_z |r|: the axis the attitude loop can follow slows as the
+spin grows, and a position loop that asks the same as before saturates it.
 """
 from __future__ import annotations
 
@@ -31,7 +37,7 @@ import numpy as np
 from quad_msgs_py.jit import Fields, controller_kernel, view1, view2
 from quad_msgs_py.kinematics import inertial_velocity, rotation_entries, world_acceleration
 from quad_msgs_py.parameters import ParameterError, spec
-from quad_msgs_py.state import REF_ACCELERATION, REF_VELOCITY
+from quad_msgs_py.state import REF_ACCELERATION, REF_VELOCITY, R
 from quad_msgs_py.topics import IMU, ROTOR_SPEEDS
 from quad_msgs_py.vehicle_params import RotorParams
 from quad_mrac.controller_workspace import DELTA, HEAD, OUT, SENSED, SENSED_FORCE, SENSED_SPEEDS, head_specs
@@ -49,13 +55,15 @@ class IndiPositionParams:
     kd: tuple[float, ...] = spec(_SE3.kd, length=3, exclusive_minimum=0.0, unit="1/s", live=True)  # K_v of (17)
     ka: tuple[float, ...] = spec((0.0, 0.0, 0.0), length=3, minimum=0.0, unit="-", live=True)  # K_a of (17)
     cutoff: float = spec(20.0, exclusive_minimum=0.0, unit="Hz")  # f_c of the filter (ours), < position_rate / 2
+    # r_k: above this |yaw rate| the horizontal K_x scale by (r_k / |r|)^2, K_v by r_k / |r| (ours; 0: never)
+    spin_knee: float = spec(0.0, minimum=0.0, unit="rad/s", live=True)
     # b the thrust of the rotor speeds assumes (ours: the Mambo's, as quad_msgs_py.vehicle_params)
     thrust_coefficient: float = spec(RotorParams().thrust_coefficient, exclusive_minimum=0.0,
                                      unit="N/(rad/s)^2", live=True)
 
 
 INDI = Fields(HEAD)
-GAINS = INDI.field("gains")  # (11,): K_x (3), K_v (3), K_a (3), g [m/s^2], b / m_bar [N/(rad/s)^2/kg]
+GAINS = INDI.field("gains")  # (12,): K_x (3), K_v (3), K_a (3), g [m/s^2], b / m_bar [N/(rad/s)^2/kg], r_k [rad/s]
 FILTER = INDI.field("filter")  # (5,): the low-pass coefficients (quad_mrac.low_pass)
 MEMORY = INDI.field("memory")  # (6, 2): the filter's states of tau (3) and a (3)
 RAW = INDI.field("raw")  # (6,): tau, a of the step (world) [m/s^2]
@@ -83,9 +91,12 @@ def indi_position_step(state: np.ndarray, reference: np.ndarray, buf: np.ndarray
     steps[0] += 1.0
     inertial_velocity(state, v)
     u, delta, offset = view1(buf, lay, OUT), view1(buf, lay, DELTA), view1(buf, lay, OFFSET)
+    spin = abs(state[R])
+    s = c[11] / spin if spin > c[11] > 0.0 else 1.0  # the horizontal gains' scale at this spin
     for i in range(3):
         a_ref = reference[REF_ACCELERATION.start + i]
-        a_c = (a_ref + c[i] * (reference[i] - state[i]) + c[3 + i] * (reference[REF_VELOCITY.start + i] - v[i])
+        kp, kd = (c[i] * s * s, c[3 + i] * s) if i < 2 else (c[i], c[3 + i])
+        a_c = (a_ref + kp * (reference[i] - state[i]) + kd * (reference[REF_VELOCITY.start + i] - v[i])
                + c[6 + i] * (a_ref - filt[3 + i]))
         delta[i] = filt[3 + i] - filt[i]
         u[i] = a_c - delta[i]
@@ -108,7 +119,7 @@ class IndiPositionController(PositionController):
         if not own.cutoff < 0.5 * self.rates.position_rate:
             raise ParameterError("position_controller", "indi.cutoff", own.cutoff,
                                  f"< position_rate / 2 = {0.5 * self.rates.position_rate!r} Hz")
-        gains = np.array([*own.kp, *own.kd, *own.ka, p.gravity, own.thrust_coefficient / p.nominal_mass])
+        gains = np.array([*own.kp, *own.kd, *own.ka, p.gravity, own.thrust_coefficient / p.nominal_mass, own.spin_knee])
         offset = np.array([p.gravity if p.gravity_feedforward else 0.0])
         return {**head_specs(), "gains": (gains.shape, gains),
                 "filter": ((5,), butterworth(own.cutoff, self.rates.position_rate)), "memory": ((6, 2), None),
