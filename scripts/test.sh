@@ -5,6 +5,8 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$root/scripts/bootstrap.sh"
 cd "$root"
+# The kernels compiled once before the workers start, instead of by each process that starts first.
+"$root/.venv/bin/python" scripts/compile_kernels.py || echo "[test] compiling ahead failed: each test compiles what it needs" >&2
 args=()
 for arg in "$@"; do
   if [ "$arg" = "--quick" ]; then args+=(-m "not slow"); else args+=("$arg"); fi

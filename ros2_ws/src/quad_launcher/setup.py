@@ -20,6 +20,7 @@ setup(
         'console_scripts': [
             'quad-launch = quad_launcher.cli:launch',
             'quad-compare = quad_launcher.cli.compare:main',
+            'quad-compile-kernels = quad_launcher.cli.compile_kernels:main',
         ],
     },
 )
