@@ -574,9 +574,12 @@ def test_a_strangers_handshake_and_status_messages_change_nothing_but_are_report
 
 
 def test_a_strangers_input_for_a_tick_ahead_aborts_the_run_naming_topic_tick_and_publisher(tmp_path):
+    """Both readers of /quad/accel_cmd compare what they get for a tick: the flatness converter (its
+    input) and the recorder; whichever gets the genuine message second ends the run."""
     r = intruder_case("conflict", tmp_path / "run")
     assert r["exit_code"] == 1 and r["status"] == "aborted", r
-    assert re.search(r"flatness_converter: two different /quad/accel_cmd messages for tick \d+ .*"
+    assert re.search(r"(flatness_converter: two different /quad/accel_cmd messages for tick \d+ "
+                     r"|recorder: two different /quad/accel_cmd messages for one tick \(stamped \d+ ns).*"
                      r"foreign publishers on /quad/accel_cmd: node 'stranger' gid [0-9a-f]{24}", r["reason"]), r["reason"]
     assert 100 <= r["ticks"] < 500
 
