@@ -200,7 +200,7 @@ def late_rms(result, start: float) -> float:
 
 def hovering(*sets: str):
     """rotor_failure_after_drop on a hover at (1, 0, 1.1) m (config/scenarios/hover.yaml), flown offline."""
-    files = [CONFIG, ROOT / "config" / "scenarios" / "hover.yaml", ROOT / "config" / "scenarios" / "rotor_failure_after_drop.yaml"]
+    files = [CONFIG, *(ROOT / "config" / "scenarios" / f"{name}.yaml" for name in ("hover", "rotor_failure_after_drop"))]
     return ClosedLoop(load_run_config(files, [*LAW, *sets])).run()
 
 
@@ -215,8 +215,9 @@ def test_the_spin_knee_scales_the_horizontal_gains_by_its_square_and_itself_abov
     for r, s in ((-40.0, 0.5), (15.0, 1.0)):
         state = np.zeros(12)
         state[11] = r
-        u = [make_position_controller(PositionControllerParams(mode="indi", modes={"indi": IndiPositionParams(spin_knee=knee)}),
-                                      LockstepRates()).update(state, reference).copy() for knee in (0.0, 20.0)]
+        modes = [{"indi": IndiPositionParams(spin_knee=knee)} for knee in (0.0, 20.0)]
+        u = [make_position_controller(PositionControllerParams(mode="indi", modes=m), LockstepRates())
+             .update(state, reference).copy() for m in modes]
         for i in range(2):
             expected = (s * s - 1.0) * gains.kp[i] * reference[i] + (s - 1.0) * gains.kd[i] * reference[4 + i]
             assert u[1][i] - u[0][i] == pytest.approx(expected, abs=1e-14)

@@ -5,8 +5,8 @@
 
 Every kernel compiles on its first use and is cached on disk for the sources it was built from
 (quad_msgs_py.jit). Processes that start together before that cache exists each compile the same
-kernels: the six of a one-process-per-node run spend about 64 s of CPU so, where one process
-compiles them in about 50 s. This command fills the cache in two processes: the offline runner
+kernels: the six of a one-process-per-node run spend about 64 s of CPU so, where one composed
+process compiles them in about 53 s. This command fills the cache in two processes: the offline runner
 flies every law of quad_offline.experiments.LAWS for ten ticks here, while a composed graph runs
 ten ticks beside it. Once it has finished for these sources it returns at once (a mark in the
 cache's directory). scripts/test.sh runs it before the suite. Exit status 0, or 1 with the
@@ -42,13 +42,17 @@ def main() -> int:
         graph = subprocess.Popen([*LAUNCH_COMMAND, "--config", str(DEFAULT_CONFIG), "--duration", TICKS,
                                   "--composed", "--out", str(Path(out) / "graph")],
                                  stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-        for name, sets in LAWS.items():
-            result = ClosedLoop(load_run_config([DEFAULT_CONFIG], [*sets, f"simulator.duration={TICKS}"])).run()
-            if result.status != "done":
+        try:
+            for name, sets in LAWS.items():
+                result = ClosedLoop(load_run_config([DEFAULT_CONFIG], [*sets, f"simulator.duration={TICKS}"])).run()
+                if result.status != "done":
+                    print(f"compile_kernels: the law {name} ended {result.status}: {result.reason}", file=sys.stderr)
+                    return 1
+            _, err = graph.communicate()
+        finally:  # a law that failed (or raised) leaves no graph behind, nor writing into the removed folder
+            if graph.poll() is None:
                 graph.kill()
-                print(f"compile_kernels: the law {name} ended {result.status}: {result.reason}", file=sys.stderr)
-                return 1
-        _, err = graph.communicate()
+                graph.wait()
     if graph.returncode != 0:
         print(f"compile_kernels: the composed graph exited {graph.returncode}:\n{err[-2000:]}", file=sys.stderr)
         return 1
