@@ -1,10 +1,10 @@
 """The teardown guard of a graph process (quad_lockstep.runner.teardown_guard): a finished node
 whose rclpy teardown hangs still exits, with its own code, saying so; one whose teardown also holds
-the GIL writes every thread's stack. Each case runs in a process of its own, waited on until it
-exits or writes; the hangs are a sleep and a regular expression that backtracks for ever."""
+the GIL writes every thread's stack and exits with its code too. Each case runs in a process of its
+own, waited on until it exits; the hangs are a sleep, a regular expression that backtracks for ever
+and a C sleep under the GIL."""
 import subprocess
 import sys
-import threading
 
 PYTHON = sys.executable
 
@@ -28,26 +28,17 @@ def test_a_finished_nodes_teardown_that_hangs_exits_with_the_nodes_own_code_and_
                          "complete)"), line
 
 
-def test_a_teardown_hang_that_holds_the_gil_writes_every_threads_stack_where_it_hangs():
-    """The watchdog thread cannot run then (the launcher's SIGTERM and SIGKILL end such a process,
-    quad_launcher.supervisor.stop_all); faulthandler's stack shows the line that hangs."""
-    hang = "re.match(r'(a+)+$', 'a' * 64 + 'b')"  # CPython's re runs without releasing the GIL
-    proc = subprocess.Popen(script(hang), stderr=subprocess.PIPE, text=True)
-    guard = threading.Timer(600.0, proc.kill)  # a hang guard only: ends the stderr below should nothing come
-    guard.start()
-    try:
-        lines = []
-        for line in proc.stderr:  # until the stack of the main thread has been written
-            lines.append(line)
-            if line.strip().startswith('File "<string>"'):
-                break
-        assert proc.poll() is None, lines  # still hanging
-        assert any("most recent call first" in x for x in lines) and 'line 4' in lines[-1], lines
-        assert not any("exiting 3" in x for x in lines)
-    finally:
-        guard.cancel()
-        proc.kill()
-        proc.wait()
+def test_a_teardown_hang_that_holds_the_gil_writes_every_threads_stack_and_exits_with_the_nodes_code():
+    """The watchdog thread cannot run then; faulthandler's stack shows the line that hangs, and the C
+    library's timer (quad_lockstep.exit_timer) ends the process with the node's own code. Two hangs
+    that hold the GIL: CPython's re, and a C call made under the GIL (as rclpy's teardown spins)."""
+    for hang in ("re.match(r'(a+)+$', 'a' * 64 + 'b')", "__import__('ctypes').PyDLL(None).sleep(600)"):
+        result = guarded(hang)
+        assert result.returncode == 3, result.stderr
+        lines = result.stderr.splitlines()
+        assert any("most recent call first" in x for x in lines), lines
+        assert any(x.strip().startswith('File "<string>", line 4') for x in lines), lines
+        assert not any("exiting 3" in x for x in lines)  # the Python watchdog never ran
 
 
 def test_a_teardown_that_ends_in_time_or_a_node_that_did_not_finish_is_left_alone():

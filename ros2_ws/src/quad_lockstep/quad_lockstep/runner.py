@@ -23,6 +23,7 @@ from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
 from quad_lockstep import local_bus
+from quad_lockstep.exit_timer import ExitTimer
 from quad_msgs_py.parameters import ConfigError, ParameterError
 from quad_msgs_py.run_status import EXIT_CONFIG
 
@@ -31,6 +32,7 @@ from quad_lockstep.early_signals import LAUNCHED_BY as LAUNCHER_PID  # set by sc
 
 TEARDOWN_TIMEOUT = 5.0  # [s]: how long the rclpy teardown of a finished node may take before the process exits without it
 STACK_DUMP_DELAY = 2.0  # [s]: after that, every thread's stack on stderr if the process still runs
+STACK_EXIT_DELAY = 2.0  # [s]: after the stacks, the C library's timer exits with the node's code
 
 
 def discard_output() -> None:
@@ -180,36 +182,45 @@ def flush(nodes: Sequence, complete: bool, executor=None) -> None:
             node.flush(max(0.0, deadline - time.monotonic()))
 
 
+def flush_outputs() -> None:
+    """Python's buffers of stdout and stderr written out (before an exit that skips them)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):
+            pass
+
+
 @contextmanager
 def teardown_guard(code: int, armed: bool, timeout: float = TEARDOWN_TIMEOUT) -> Iterator[None]:
     """Around the rclpy teardown (executor shutdown, destroy_node, rclpy shutdown) of a process whose
     nodes finished (``armed``: their messages flushed, the recorder's bag closed): should it take
     longer than ``timeout`` s, the process writes one line on stderr and exits with its own ``code``
-    without it. Ours: that teardown deadlocks now and then on a loaded machine, where is not located
-    (no CPU time, SIGTERM unanswered; docs/reliability.md, "Known issues"). Should the hang also
-    hold the GIL, so that the watchdog thread cannot run, faulthandler writes every thread's stack on
-    stderr STACK_DUMP_DELAY s later (where it hangs, for the log) and the launcher's escalation ends
-    the process as before."""
+    without it. Ours: that teardown deadlocks now and then on a loaded machine (docs/reliability.md,
+    "Known issues"), once seen spinning in Fast DDS's participant teardown with the GIL held. Should
+    the hang hold the GIL, so that the watchdog thread cannot run, faulthandler writes every thread's
+    stack on stderr STACK_DUMP_DELAY s later (where it hangs, for the log), and STACK_EXIT_DELAY s
+    after that :class:`~quad_lockstep.exit_timer.ExitTimer`, which needs no Python, exits with
+    ``code``: the process ends by itself, a launcher's or not."""
     if not armed:
         yield
         return
 
     def leave() -> None:
-        for stream in (sys.stdout, sys.stderr):  # os._exit does not flush them
-            try:
-                stream.flush()
-            except (OSError, ValueError):
-                pass
+        flush_outputs()  # os._exit does not flush them
         os.write(2, f"[{os.getpid()}] rclpy teardown still running after {timeout:g} s: "
                     f"exiting {code} without it (every output was complete)\n".encode())
         os._exit(code)
+    flush_outputs()  # the exit timer flushes nothing
     watchdog = threading.Timer(timeout, leave)
     watchdog.daemon = True
     watchdog.start()
     faulthandler.dump_traceback_later(timeout + STACK_DUMP_DELAY, file=sys.__stderr__)
+    last_resort = ExitTimer(timeout + STACK_DUMP_DELAY + STACK_EXIT_DELAY, code)
     try:
         yield
     finally:
+        last_resort.cancel()
         faulthandler.cancel_dump_traceback_later()
         watchdog.cancel()
 
