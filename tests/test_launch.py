@@ -129,27 +129,30 @@ def test_topics_the_recorder_excludes_are_not_counted_as_lost(tmp_path):
     assert counts["/quad/odom"] == 100
 
 
-MODES = [("position_controller.mode", m) for m in POSITION_CONTROLLERS] + \
-        [("attitude_controller.mode", m) for m in ATTITUDE_CONTROLLERS]
+# Every position mode beside an attitude mode (the attitude modes in turn, again from the first once
+# all have flown): each run swaps in two laws, and every law flies in one run at least.
+MODE_PAIRS = [(p, list(ATTITUDE_CONTROLLERS)[i % len(ATTITUDE_CONTROLLERS)]) for i, p in enumerate(POSITION_CONTROLLERS)]
 
 
 def test_every_mode_is_swapped_in_by_set_and_parallel_runs_do_not_interfere(tmp_path):
-    """A composed run of every mode at once, each in its own ROS domain: each runs its mode, and each
+    """A composed run of every pair at once, each in its own ROS domain: each runs its modes, and each
     sees exactly its own ticks (different durations: a crossed domain would mix the counts)."""
+    assert len(MODE_PAIRS) >= len(ATTITUDE_CONTROLLERS)
     runs = []
-    for i, (param, mode) in enumerate(MODES):
-        out = tmp_path / f"{mode}-{i}"
+    for i, (position, attitude) in enumerate(MODE_PAIRS):
+        out = tmp_path / f"{position}-{attitude}"
         ticks = 100 + 20 * i
-        measures = (POSITION_CONTROLLERS if param.startswith("position") else ATTITUDE_CONTROLLERS)[mode].measures
-        sensors = ("--set", "simulator.imu.publish=true") if measures else ()  # what the mode reads
-        runs.append((out, param, mode, ticks, start("--composed", "--no-bag", "--duration", str(ticks / 1000),
-                                                    "--out", str(out), "--set", f"{param}={mode}", *sensors)))
-    for out, param, mode, ticks, proc in runs:
-        _, err = proc.communicate(timeout=900)  # a hang guard only: a run per mode at once on a loaded machine
+        measures = POSITION_CONTROLLERS[position].measures or ATTITUDE_CONTROLLERS[attitude].measures
+        sensors = ("--set", "simulator.imu.publish=true") if measures else ()  # what the modes read
+        runs.append((out, position, attitude, ticks, start(
+            "--composed", "--no-bag", "--duration", str(ticks / 1000), "--out", str(out),
+            "--set", f"position_controller.mode={position}", "--set", f"attitude_controller.mode={attitude}", *sensors)))
+    for out, position, attitude, ticks, proc in runs:
+        _, err = proc.communicate(timeout=900)  # a hang guard only: a run per pair at once on a loaded machine
         assert proc.returncode == 0, err[-2000:]
         m = metrics(out)
-        key = "position_mode" if param.startswith("position") else "attitude_mode"
-        assert m[key] == mode and m["status"] == "done" and m["ticks"] == ticks
+        assert (m["position_mode"], m["attitude_mode"]) == (position, attitude)
+        assert m["status"] == "done" and m["ticks"] == ticks
         assert m["published"]["/clock"] == ticks and m["published"]["/quad/attitude_cmd"] == ticks
 
 
