@@ -562,7 +562,8 @@ def test_a_paused_recorder_holds_the_simulator_back_and_the_bag_loses_nothing(tm
     from quad_launcher.graph import FASTDDS_ANNOUNCEMENT, FASTDDS_LEASE
     # input_timeout: a guard against a recorder that is gone; a loaded machine's resumed recorder took
     # more than the default 10 s to take its 250-tick backlog (measured beside a second test suite)
-    run = Run(tmp_path / "paused", "--duration", "10", "--set", "simulator.progress_period=0.05",
+    ticks = 4000  # the pause at tick 500 and the hold within RECORDER_WINDOW ticks leave most of the run after it
+    run = Run(tmp_path / "paused", "--duration", str(ticks / 1000), "--set", "simulator.progress_period=0.05",
               "--set", "simulator.input_timeout=120")
     recorder = None
     try:
@@ -577,7 +578,7 @@ def test_a_paused_recorder_holds_the_simulator_back_and_the_bag_loses_nothing(tm
             recorder.resume()
     assert run.wait() == 0, run.stderr[-3000:]
     m = run.metrics()
-    assert m["status"] == "done" and m["ticks"] == 10_000 and "bag_missing" not in m
-    assert BagReader(run.out / "bag").counts()["/quad/odom"] == m["published"]["/quad/odom"] == 10_000
+    assert m["status"] == "done" and m["ticks"] == ticks and "bag_missing" not in m
+    assert BagReader(run.out / "bag").counts()["/quad/odom"] == m["published"]["/quad/odom"] == ticks
     simulator = json.loads((run.out / "status.json").read_text())["nodes"]["simulator"]
     assert int(simulator["flow_holds"]) > 0  # it did wait for the recorder
