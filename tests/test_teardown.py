@@ -47,3 +47,15 @@ def test_a_teardown_that_ends_in_time_or_a_node_that_did_not_finish_is_left_alon
     assert guarded("pass").returncode == 0
     unarmed = guarded("time.sleep(1.0)", armed=False)
     assert unarmed.returncode == 0 and unarmed.stderr == "", unarmed.stderr
+
+
+def test_an_exit_timer_exits_with_its_code_under_a_held_gil_and_a_cancelled_one_never_fires():
+    """quad_lockstep.exit_timer on its own: armed, it ends a C sleep made under the GIL with its code;
+    cancelled, the process outlives its delay tenfold and exits as it would have."""
+    timer = "from quad_lockstep.exit_timer import ExitTimer\n"
+    held = subprocess.run([PYTHON, "-c", timer + "ExitTimer(0.05, 7)\n__import__('ctypes').PyDLL(None).sleep(600)\n"],
+                          capture_output=True, text=True, timeout=600)
+    assert held.returncode == 7, held.stderr
+    cancelled = subprocess.run([PYTHON, "-c", timer + "import time\nExitTimer(0.05, 7).cancel()\ntime.sleep(0.5)\n"],
+                               capture_output=True, text=True, timeout=600)
+    assert cancelled.returncode == 0 and cancelled.stderr == "", cancelled.stderr
