@@ -238,6 +238,23 @@ def test_start_waits_until_the_recorders_subscriptions_see_every_publisher():
     assert start_blockers({**reports, RECORDER: recorder}, CONTROL_NODES, graph, True, publishers) == []
 
 
+def test_start_waits_for_a_subscription_its_node_reports_before_the_graph_shows_it():
+    """A writer that matches a volatile reader only after a write counts that sample as acknowledged
+    by it: the publisher must match every subscription the reports count, even one the simulator's
+    view of the graph does not show yet."""
+    reports, graph = _ready_reports()
+    for node in (SIMULATOR, *CONTROL_NODES):
+        reports[node].update({f"subs.{t.name}": "1" for t in GRAPH_TOPICS if node in readers(t)})
+    assert start_blockers(reports, CONTROL_NODES, graph, False) == []
+    late = {t: [n for n in subs if n != "attitude_controller"] if t == ODOM.name else subs for t, subs in graph.items()}
+    simulator = {**reports[SIMULATOR], f"pub.{ODOM.name}": str(len(late[ODOM.name]))}
+    blockers = start_blockers({**reports, SIMULATOR: simulator}, CONTROL_NODES, late, False)
+    assert blockers == [f"{SIMULATOR}: {ODOM.name} matched with {len(late[ODOM.name])} of {len(graph[ODOM.name])} "
+                        f"subscriptions (the graph shows {', '.join(sorted(late[ODOM.name]))})"]
+    twice = {**reports, "attitude_controller": {**reports["attitude_controller"], f"subs.{ODOM.name}": "2"}}
+    assert f"of {len(graph[ODOM.name]) + 1} subscriptions" in start_blockers(twice, CONTROL_NODES, graph, False)[0]
+
+
 def test_start_waits_only_for_the_topics_the_recorder_records():
     reports, graph = _ready_reports()
     excluded = ("/quad/mrac/delta_hat", "/quad/mrac/telemetry")

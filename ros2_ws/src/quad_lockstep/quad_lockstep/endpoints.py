@@ -31,8 +31,8 @@ def ros_name(node: Node, topic: Topic) -> str:
 def endpoint_counts(node: Node) -> dict[str, int]:
     """The handshake's ``ready`` values of ``node``: matched endpoints of its graph-topic publishers
     (``pub.<topic>``, the in-process subscriptions of a LocalBus included) and subscriptions
-    (``matched.<topic>``, the smallest over its subscriptions; an in-process one misses nothing),
-    under the graph's own topic names (without the node's namespace)."""
+    (``matched.<topic>``, the smallest over its subscriptions; an in-process one misses nothing)
+    and how many subscriptions it has on each (``subs.<topic>``, in-process ones included), under the graph's own topic names (without the node's namespace)."""
     out: dict[str, int] = {}
     bus = local_bus.active()
     if hasattr(node, "refresh_publishers"):  # a GraphNode: before it reports them matched outside
@@ -49,6 +49,11 @@ def endpoint_counts(node: Node) -> dict[str, int]:
         if name in _GRAPH_TOPIC_NAMES:
             key = hs.MATCHED + name
             out[key] = min(out.get(key, 1 << 30), sub.get_publisher_count())
+            out[hs.SUBS + name] = out.get(hs.SUBS + name, 0) + 1
+    for topic in bus.nodes_subscribing(node.get_name()) if bus is not None else ():
+        name = graph_name(topic, namespace)
+        if name in _GRAPH_TOPIC_NAMES:
+            out[hs.SUBS + name] = out.get(hs.SUBS + name, 0) + bus.subscribers(topic).count(node.get_name())
     return out
 
 

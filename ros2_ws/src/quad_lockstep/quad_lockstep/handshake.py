@@ -5,15 +5,19 @@ Each message: ``name`` = the sending node, ``message`` = a phase, ``values`` = k
 
 Start. Until the run starts, every node reports the matching state of its endpoints on graph topics
 whenever it changes (phase ``ready``): ``pub.<topic>`` = subscriptions its publisher is matched with,
-``matched.<topic>`` = publishers its subscription(s) are matched with (the smallest if several). The
-simulator starts tick 0 only when :func:`start_blockers` finds nothing missing: every expected node
-reported; each of their subscriptions sees every publisher the graph shows on its topic; each
-publisher is matched with every subscription the graph shows on its topic (so the recorder, the
-TimeSource /clock subscriptions and every downstream node get tick 0); and, if a recorder is
+``matched.<topic>`` = publishers its subscription(s) are matched with (the smallest if several),
+``subs.<topic>`` = how many subscriptions it has there. The simulator starts tick 0 only when
+:func:`start_blockers` finds nothing missing: every expected node reported; each of their
+subscriptions sees every publisher the graph shows on its topic; each publisher is matched with
+every subscription on its topic, as many as the graph shows or the reports count, whichever is more
+(so the recorder, the TimeSource /clock subscriptions and every downstream node get tick 0; a graph
+that has not discovered a subscription yet cannot lower the count); and, if a recorder is
 expected, it reported too and subscribes to every graph topic it records (``records``). Matching
 is checked from both ends because DDS discovery is not symmetric: a writer may already send to a
 reader that has not matched the writer yet, and that reader drops the samples (they come back only
-with a later heartbeat, if they are still in the writer's history). Then it sends ``running``.
+with a later heartbeat, if they are still in the writer's history). A writer that matches a
+volatile reader only after a write counts that sample as acknowledged by it, and the reader never
+gets it. Then it sends ``running``.
 
 End. At t_end (or on divergence or abort) the simulator sends phase ``end`` with ``status``; every
 node answers phase ``final`` with its counts ``published.<topic>`` and its compute statistics
@@ -45,7 +49,7 @@ READY, RUNNING, END, FINAL, ABORT, CLOSED = "ready", "running", "end", "final", 
 JOINED = "lockstep running"
 """What a node prints on stdout (``[<node>] lockstep running``) when it sees the simulator's
 ``running``: the launcher's sign that an external simulator joined (quad_launcher.supervisor)."""
-PUB, MATCHED = "pub.", "matched."
+PUB, MATCHED, SUBS = "pub.", "matched.", "subs."
 RECORDS = "records"  # the recorder's ``ready`` key: the graph topics it records, comma-separated
 
 
@@ -62,7 +66,7 @@ def start_blockers(reports: Mapping[str, Mapping[str, str]], expected: Iterable[
     reports: node -> its latest ``ready`` values (the simulator's own included);
     expected: nodes that must have reported (the recorder is added if ``expect_recorder``);
     graph_subscriptions: topic -> names of the nodes of every subscription the graph shows on it
-    (one entry per subscription); graph_publishers: topic -> publishers the graph shows on it (at
+    (one entry per subscription; the reports' ``subs.<topic>`` may count more); graph_publishers: topic -> publishers the graph shows on it (at
     least one is always needed)."""
     blockers = [f"node '{n}' has not reported" for n in absent(reports, expected, expect_recorder)]
     publishers = graph_publishers or {}
@@ -75,15 +79,17 @@ def start_blockers(reports: Mapping[str, Mapping[str, str]], expected: Iterable[
             if seen < needed:
                 what = "no publisher" if seen == 0 else f"{seen} of {needed} publishers"
                 blockers.append(f"{node}: its subscription to {topic} sees {what}")
+    reported = {t.name: sum(int(values.get(SUBS + t.name, 0)) for values in reports.values()) for t in GRAPH_TOPICS}
     for node, values in sorted(reports.items()):
         for topic in GRAPH_TOPICS:
             subscriptions = graph_subscriptions.get(topic.name, [])
-            if PUB + topic.name not in values or not subscriptions:
+            needed = max(len(subscriptions), reported[topic.name])
+            if PUB + topic.name not in values or not needed:
                 continue
             matched = int(values[PUB + topic.name])
-            if matched < len(subscriptions):
-                blockers.append(f"{node}: {topic.name} matched with {matched} of "
-                                f"{len(subscriptions)} subscriptions ({', '.join(sorted(subscriptions))})")
+            if matched < needed:
+                blockers.append(f"{node}: {topic.name} matched with {matched} of {needed} subscriptions "
+                                f"(the graph shows {', '.join(sorted(subscriptions)) or 'none'})")
     if expect_recorder:
         records = reports.get(RECORDER, {}).get(RECORDS)  # its include/exclude (all until it reported)
         wanted = [t.name for t in GRAPH_TOPICS] if records is None else [t for t in records.split(",") if t]
