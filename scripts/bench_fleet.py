@@ -26,6 +26,8 @@ from pathlib import Path
 import psutil
 import yaml
 
+from quad_launcher.fork import process_name
+
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config" / "paper_T10.yaml"
 
@@ -72,10 +74,10 @@ def measure(layout: str, n: int, duration: float, tmp: Path) -> dict:
 def role(process: psutil.Process) -> str:
     """What a process of a fleet's run holds: every node (composed), the simulators and recorders, or
     one control node."""
-    line = " ".join(process.cmdline())
-    if "quad_launcher.nodes.composed" not in line:
+    name = process.name()  # as the launcher names its children (quad_launcher.fork)
+    if name not in (process_name("graph"), process_name("simulators")):
         return "control nodes"
-    return "simulators+recorders" if "--nodes=simulator" in line else "graph"
+    return "simulators+recorders" if name == process_name("simulators") else "graph"
 
 
 def main() -> int:

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import psutil
 
+from quad_launcher.fork import process_name
+
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "config" / "paper_T10.yaml"
 
@@ -40,7 +42,7 @@ def role(process: psutil.Process, root: psutil.Process, layout: str) -> str | No
     """What a process of the run's tree is: the offline runner, the launcher, the composed graph."""
     if process.pid == root.pid:
         return "runner" if layout == "offline" else "launcher"
-    return "graph" if "quad_launcher.nodes.composed" in " ".join(process.cmdline()) else None
+    return "graph" if process.name() == process_name("graph") else None
 
 
 def measure(layout: str, duration: float, tmp: Path) -> dict:

@@ -20,7 +20,7 @@ from quad_msgs_py.topics import DIAGNOSTICS, DISTURBANCE, GRAPH_TOPICS, IMU, ODO
 from quad_launcher.domain import LOCK_DIR, DomainLease
 from quad_launcher.shm import PREFIX, SHM_DIR, ShmLedger
 from quad_faults.campaign import NODES, run_fault
-from quad_faults.run import Run, bag_differences, bag_messages, independent_read, wait_gone
+from quad_faults.run import Run, bag_differences, bag_messages, discovery_ports, independent_read, wait_gone
 
 pytestmark = pytest.mark.slow  # starts graphs or launcher runs: not in the quick tier
 
@@ -151,19 +151,19 @@ def test_four_runs_at_once_each_give_the_result_of_the_run_alone(alone, tmp_path
         own = {**os.environ, "QUAD_MRAC_DOMAIN_LOCKS": str(tmp_path / "locks")}
         runs = [Run(tmp_path / f"parallel{i}", "--duration", "1.0", "--composed", *(fixed if i == 0 else ()),
                     env=own if i == 0 else None) for i in range(4)]
-        envs = []
-        while not envs and runs[1].proc.poll() is None:
-            for child in runs[1].note_children():
-                try:  # a child just forked still has the launcher's environment until its exec
-                    if "quad_launcher.nodes.composed" in child.cmdline():
-                        envs.append(child.environ())
-                except psutil.Error:  # a child that is ending (a zombie until the launcher reaps it)
-                    pass
+        bound: set[int] = set()  # the UDP ports of run 1's graph, once its DDS participant is up
+        while runs[1].proc.poll() is None and not (runs[1].domain is not None
+                                                   and discovery_ports(runs[1].domain)[1] in bound):
+            try:
+                bound = {c.laddr.port for c in runs[1].child("graph").net_connections("udp")}
+            except (LookupError, psutil.Error):  # not forked yet, or ending
+                pass
         assert [r.wait() for r in runs] == [0] * 4
     finally:
         lease.release()
     assert runs[0].domain == lease.id and len({r.domain for r in runs}) == 4  # a ROS domain each
-    assert envs[0]["ROS_DOMAIN_ID"] == str(runs[1].domain) and envs[0]["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    multicast, unicast = discovery_ports(runs[1].domain)  # its DDS is on the domain it was given, and
+    assert unicast in bound and multicast not in bound  # discovers on this host only (no multicast)
     reference = bag_messages(alone["composed", 0].out / "bag")
     for run in runs:
         assert bag_differences(bag_messages(run.out / "bag"), reference) == []

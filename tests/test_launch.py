@@ -21,6 +21,7 @@ from quad_mrac.position_controller_template import POSITION_CONTROLLERS
 from quad_bag.reader import BagReader
 from quad_launcher.supervisor import PROGRESS_LINE, WAITING_FOR_RECORDER, Progress
 from quad_launcher.domain import DomainLease
+from quad_launcher.fork import process_name
 from quad_launcher.graph import child_environment, composed_command, prepare
 from quad_run.paths import DEFAULT_CONFIG
 
@@ -182,7 +183,7 @@ def test_a_killed_node_stops_the_run_naming_it_and_leaves_no_process(tmp_path):
     try:
         wait_for_ticks(out, "simulator.log")
         children = descendants(proc)
-        victim = next(p for p in children if "position_controller_node" in " ".join(p.cmdline()))
+        victim = next(p for p in children if p.name() == process_name("position_controller"))
         victim.send_signal(signal.SIGKILL)
         _, err = proc.communicate(timeout=900)  # a hang guard only; the claim: it stopped at the death
     finally:

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import re
 import signal
 import sys
 import time
@@ -40,6 +39,7 @@ import psutil
 
 from quad_msgs_py.run_status import DONE, EXIT_FAILED, EXIT_OK
 from quad_msgs_py.topics import NODE_NAMES, RECORDER
+from quad_launcher.fork import process_name
 from quad_launcher.supervisor import ESCALATED
 from quad_faults.run import Run, contiguous_ticks, independent_read, wait_gone
 from quad_run.paths import RUNS_DIR
@@ -158,11 +158,10 @@ def soak(out: Path, duration: float, layout: str, sample_period: float = 10.0) -
     samples: list[dict[str, Any]] = []
     while run.proc.poll() is None:
         row: dict[str, Any] = {"wall_s": round(time.monotonic() - run.started, 1), "ticks": run.ticks}
+        names = {process_name(name): name for name in ("graph", *NODES)}  # the launcher's children
         for p in run.note_children():
             try:
-                cmd = " ".join(p.cmdline())
-                name = "graph" if "quad_launcher.nodes.composed" in cmd else (re.search(r"__node:=(\w+)", cmd) or [None, None])[1]
-                if name:
+                if name := names.get(p.name()):
                     row[name] = p.memory_info().rss
             except psutil.Error:
                 continue

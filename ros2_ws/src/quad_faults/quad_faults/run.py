@@ -20,6 +20,7 @@ from typing import Any
 
 import psutil
 
+from quad_launcher.fork import process_name
 from quad_launcher.graph import LAUNCH_COMMAND
 from quad_launcher.shm import ShmLedger, is_port
 from quad_launcher.supervisor import PROGRESS_LINE, WAITING_FOR_RECORDER
@@ -46,7 +47,7 @@ class Run:
         self.ticks = 0
         self.rtf: list[tuple[float, int, float]] = []  # (wall s since start, ticks, rtf)
         self.held = threading.Event()  # a progress line said the simulator waits for the recorder
-        self.children: dict[int, str] = {}  # pid -> command line, as seen while it ran
+        self.children: dict[int, str] = {}  # pid -> "name: command line", as seen while it ran
         self.ended: float | None = None  # when the launcher was seen to exit, on psutil's create_time clock
         self.shm = ShmLedger()  # the FastDDS /dev/shm files its processes were seen with
         self._err = threading.Thread(target=self._read_err, daemon=True)
@@ -81,7 +82,7 @@ class Run:
             return []
         for p in found:
             try:
-                self.children.setdefault(p.pid, " ".join(p.cmdline()))
+                self.children.setdefault(p.pid, f"{p.name()}: {' '.join(p.cmdline())}")
             except psutil.Error:
                 pass
         self.shm.note(p.pid for p in found)
@@ -93,11 +94,11 @@ class Run:
         return [p for p in self.shm.left() if not is_port(p)]
 
     def child(self, node: str) -> psutil.Process:
-        """The process of ``node`` (process layout; the composed graph for ``graph``)."""
-        needle = "quad_launcher.nodes.composed" if node == "graph" else f"__node:={node}"
+        """The process of ``node`` (process layout; the composed graph for ``graph``), by the name
+        the launcher gives its children (quad_launcher.fork)."""
         for p in self.note_children():
             try:
-                if needle in " ".join(p.cmdline()):
+                if p.name() == process_name(node):
                     return p
             except psutil.Error:
                 continue
@@ -129,10 +130,11 @@ class Run:
         return json.loads(path.read_text()) if path.is_file() else {}
 
     def leftovers(self) -> list[str]:
-        """Processes of this run still alive: remembered children, or any process whose environment
-        has this run's ROS_DOMAIN_ID (ours excluded) and that was started before the launcher exited.
-        A later process with that id belongs to a new run: the launcher frees its domain on exit and a
-        run started after it may draw the same id."""
+        """Processes of this run still alive: remembered children, or any process started before the
+        launcher exited (ours excluded) with the launcher's command line (a child forked from it) or
+        with this run's ROS_DOMAIN_ID in its environment (a process the run started anew). A later
+        process with that id belongs to a new run: the launcher frees its domain on exit and a run
+        started after it may draw the same id."""
         left = []
         for pid, cmd in self.children.items():
             if _alive(pid):
@@ -144,11 +146,20 @@ class Run:
                 try:
                     if self.ended is not None and p.create_time() > self.ended:
                         continue
-                    if p.environ().get("ROS_DOMAIN_ID") == str(self.domain) and _alive(p.pid):
+                    ours = p.cmdline() == self.proc.args or p.environ().get("ROS_DOMAIN_ID") == str(self.domain)
+                    if ours and _alive(p.pid):
                         left.append(f"{p.pid} {' '.join(p.cmdline())[:120]}")
                 except psutil.Error:
                     continue
         return left
+
+
+def discovery_ports(domain: int) -> tuple[int, int]:
+    """The UDP ports of DDS discovery on ``domain`` (the RTPS well-known ports, PB + DG * domain +
+    d0 or d1 + PG * participant with PB = 7400, DG = 250, d0 = 0, d1 = 10, PG = 2): the multicast
+    one, and the unicast one of a process's first participant."""
+    base = 7400 + 250 * domain
+    return base, base + 10
 
 
 def _process_clock() -> float:

@@ -20,6 +20,7 @@ from typing import Callable, TextIO
 
 import psutil
 
+from quad_launcher.fork import ForkedProcess, module_of
 from quad_lockstep.early_signals import HANDLED
 from quad_lockstep import handshake as hs
 
@@ -29,15 +30,18 @@ PROGRESS = re.compile(r"\[simulator\] progress t=(?P<t>\S+) t_end=(?P<t_end>\S+)
 
 
 class Child:
-    """One node process (or the composed graph) in its own session / process group."""
+    """One node process (or the composed graph) in its own session / process group: forked from the
+    launcher when it is one of ours (quad_launcher.fork), else a new process of ``cmd``."""
 
     def __init__(self, name: str, cmd: list[str], env: dict[str, str], log_path: Path,
                  on_line: Callable[[str, str], None]) -> None:
         self.name = name
         self.handles_signals = False  # it said so (quad_lockstep.early_signals.HANDLED)
         self.log = log_path.open("w")
-        self.proc = subprocess.Popen(cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                     stderr=subprocess.STDOUT, text=True, bufsize=1, start_new_session=True)
+        ours = module_of(cmd)
+        self.proc: subprocess.Popen | ForkedProcess = ForkedProcess(name, *ours, env) if ours else subprocess.Popen(
+            cmd, env=env, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+            bufsize=1, start_new_session=True)
         self.pgid = self.proc.pid  # start_new_session: the child leads its own group
         self._pump = threading.Thread(target=self._read, args=(on_line,), daemon=True)
         self._pump.start()
