@@ -20,6 +20,7 @@ from rclpy.context import Context
 from quad_launcher.domain import DomainLease
 from quad_lockstep.run_token import RUN_NONCE_ENV, RUN_TOKEN_ENV
 from quad_run.paths import CONFIG_DIR, ROOT
+from ray_instances import ray_temp_dir
 
 PYTHON = str(ROOT / ".venv" / "bin" / "python")  # the interpreter of subprocess runs (scripts/bootstrap.sh)
 CONFIG = CONFIG_DIR / "paper_T10.yaml"  # the article's scenario cut to 10 s
@@ -79,6 +80,15 @@ def flown_against_offline(out, preset: str, sets, change: str, layout: str) -> d
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "slow: starts graphs, launcher runs or Ray clusters; scripts/test.sh "
                                        "--quick leaves it out")
+
+
+@pytest.fixture
+def ray_dir():
+    """A short temporary directory for one Ray instance (socket paths are limited to ~100 bytes);
+    afterwards, no process may still name it, and it is removed (Ray's logs and unpacked packages,
+    ~1.6 MB a cluster)."""
+    with ray_temp_dir() as path:
+        yield path
 
 
 @pytest.fixture
