@@ -11,7 +11,7 @@ args=()
 for arg in "$@"; do
   if [ "$arg" = "--quick" ]; then args+=(-m "not slow"); else args+=("$arg"); fi
 done
-# Two worker processes, each test file on one of them (its module fixtures run once): the graph tests
-# wait on their lockstep more than they compute, so two at a time fill two cores. --durations: the 15
-# slowest tests at the end, where the time goes.
-exec "$root/.venv/bin/python" -m pytest -q -n 2 --dist loadfile --durations=15 "${args[@]}"
+# Three worker processes, each test file on one of them (its module fixtures run once): the graph
+# tests and Ray's wait on their processes more than they compute, so three at a time fill two cores.
+# --durations: the 15 slowest tests at the end, where the time goes.
+exec "$root/.venv/bin/python" -m pytest -q -n 3 --dist loadfile --durations=15 "${args[@]}"
