@@ -32,7 +32,8 @@ def endpoint_counts(node: Node) -> dict[str, int]:
     """The handshake's ``ready`` values of ``node``: matched endpoints of its graph-topic publishers
     (``pub.<topic>``, the in-process subscriptions of a LocalBus included) and subscriptions
     (``matched.<topic>``, the smallest over its subscriptions; an in-process one misses nothing)
-    and how many subscriptions it has on each (``subs.<topic>``, in-process ones included), under the graph's own topic names (without the node's namespace)."""
+    and how many subscriptions it has on each (``subs.<topic>``, in-process ones included), under
+    the graph's own topic names (without the node's namespace)."""
     out: dict[str, int] = {}
     bus = local_bus.active()
     if hasattr(node, "refresh_publishers"):  # a GraphNode: before it reports them matched outside

@@ -66,8 +66,8 @@ def start_blockers(reports: Mapping[str, Mapping[str, str]], expected: Iterable[
     reports: node -> its latest ``ready`` values (the simulator's own included);
     expected: nodes that must have reported (the recorder is added if ``expect_recorder``);
     graph_subscriptions: topic -> names of the nodes of every subscription the graph shows on it
-    (one entry per subscription; the reports' ``subs.<topic>`` may count more); graph_publishers: topic -> publishers the graph shows on it (at
-    least one is always needed)."""
+    (one entry per subscription; the reports' ``subs.<topic>`` may count more); graph_publishers:
+    topic -> publishers the graph shows on it (at least one is always needed)."""
     blockers = [f"node '{n}' has not reported" for n in absent(reports, expected, expect_recorder)]
     publishers = graph_publishers or {}
     for node, values in sorted(reports.items()):
