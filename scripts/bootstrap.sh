@@ -17,8 +17,7 @@ fi
 echo "[bootstrap] installing pinned requirements (about a minute on a fresh machine)" >&2
 pip_install() {
   # This machine's pip configuration warns about absent local indexes on every package: hide those lines.
-  # --no-compile: Python writes the bytecode of what a process imports, not of every file of ray or scipy.
-  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check --no-compile "$@" 2>&1 \
+  "$venv/bin/python" -m pip install --quiet --disable-pip-version-check "$@" 2>&1 \
     | { grep -v "^WARNING: Location 'file:" || true; }
   return "${PIPESTATUS[0]}"
 }
