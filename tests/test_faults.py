@@ -10,6 +10,7 @@ four runs at once (each identical to the run alone). Short runs: about a second 
 import os
 import subprocess
 import sys
+import time
 from concurrent.futures import ThreadPoolExecutor
 
 import psutil
@@ -158,6 +159,7 @@ def test_four_runs_at_once_each_give_the_result_of_the_run_alone(alone, tmp_path
                 bound = {c.laddr.port for c in runs[1].child("graph").net_connections("udp")}
             except (LookupError, psutil.Error):  # not forked yet, or ending
                 pass
+            time.sleep(0.05)  # between looks: the four runs share the cores with this loop
         assert [r.wait() for r in runs] == [0] * 4
     finally:
         lease.release()
