@@ -24,6 +24,8 @@ pip_install() {
 pip_install -r "$root/requirements.txt"
 packages=()
 for package in "$root"/ros2_ws/src/*/setup.py; do packages+=(-e "$(dirname "$package")"); done
-pip_install --no-deps "${packages[@]}"
+# Built with the venv's setuptools (pinned in requirements.txt): an isolated build installs
+# setuptools again for each package, which made this step three times as long.
+pip_install --no-deps --no-build-isolation "${packages[@]}"
 echo "$want" > "$stamp"
 echo "[bootstrap] ready: $venv" >&2
