@@ -21,11 +21,16 @@ pip_install() {
     | { grep -v "^WARNING: Location 'file:" || true; }
   return "${PIPESTATUS[0]}"
 }
-pip_install -r "$root/requirements.txt"
+# Byte-compiled after the install, on every core (pip compiles file by file): this machine sets
+# PYTHONDONTWRITEBYTECODE, so no process would ever write the bytecode of what it imports.
+pip_install --no-compile -r "$root/requirements.txt"
 packages=()
 for package in "$root"/ros2_ws/src/*/setup.py; do packages+=(-e "$(dirname "$package")"); done
 # Built with the venv's setuptools (pinned in requirements.txt): an isolated build installs
 # setuptools again for each package, which made this step three times as long.
 pip_install --no-deps --no-build-isolation "${packages[@]}"
+# A file that does not compile (an example in Python 2, say) is skipped, as pip skips it.
+site="$("$venv/bin/python" -c 'import sysconfig; print(sysconfig.get_path("purelib"))')"
+"$venv/bin/python" -m compileall -q -j 0 "$site" >/dev/null || true
 echo "$want" > "$stamp"
 echo "[bootstrap] ready: $venv" >&2
