@@ -5,6 +5,9 @@ set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 bash "$root/scripts/bootstrap.sh"
 cd "$root"
+# The bytecode of our packages and of the tests (pytest's rewritten modules) is written once and read
+# by every later process: with this machine's PYTHONDONTWRITEBYTECODE, each compiled them again.
+unset PYTHONDONTWRITEBYTECODE
 # The kernels compiled once before the workers start, instead of by each process that starts first.
 "$root/.venv/bin/python" scripts/compile_kernels.py || echo "[test] compiling ahead failed: each test compiles what it needs" >&2
 args=()
