@@ -16,5 +16,6 @@ for arg in "$@"; do
 done
 # Three worker processes, each test file on one of them (its module fixtures run once): the graph
 # tests and Ray's wait on their processes more than they compute, so three at a time fill two cores.
-# --durations: the 15 slowest tests at the end, where the time goes.
-exec "$root/.venv/bin/python" -m pytest -q -n 3 --dist loadfile --durations=15 "${args[@]}"
+# The files go out in the order of tests/conftest.py (the most slow tests first), not xdist's (the
+# most tests first). --durations: the 15 slowest tests at the end, where the time goes.
+exec "$root/.venv/bin/python" -m pytest -q -n 3 --dist loadfile --no-loadscope-reorder --durations=15 "${args[@]}"

@@ -10,6 +10,7 @@ import os
 import re
 import signal
 import subprocess
+from collections import Counter
 from pathlib import Path
 
 import pytest
@@ -80,6 +81,14 @@ def flown_against_offline(out, preset: str, sets, change: str, layout: str) -> d
 def pytest_configure(config: pytest.Config) -> None:
     config.addinivalue_line("markers", "slow: starts graphs, launcher runs or Ray clusters; scripts/test.sh "
                                        "--quick leaves it out")
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The files with the most slow tests first, the rest in their order: each file's tests run on
+    one worker (scripts/test.sh), so the quick files fill the last minutes of the workers instead of
+    one worker flying a graph file alone at the end."""
+    slow = Counter(item.path for item in items if item.get_closest_marker("slow"))
+    items.sort(key=lambda item: -slow[item.path])  # stable: each file's tests keep their order
 
 
 @pytest.fixture

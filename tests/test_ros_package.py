@@ -202,6 +202,7 @@ def from_install(install: Path, package: str, command: str, *args: str, cwd: Pat
                           text=True, cwd=cwd, env=install_env(install, numba), timeout=300)
 
 
+@pytest.mark.slow
 def test_a_colcon_install_ships_configs_and_docs_and_refuses_a_bad_value_before_compiling(install, tmp_path):
     share = install / "quad_run" / "share" / "quad_run"
     assert {p.name for p in (share / "config").iterdir()} >= {"paper.yaml", "paper_T10.yaml"}

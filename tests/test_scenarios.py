@@ -308,6 +308,7 @@ EARLY = {"gust": ["simulator.wind.gust_start=0.05", "simulator.wind.gust_duratio
 BY_LAYOUT = [(preset, "composed") for preset in PRESETS] + [("dryden_moderate", "processes"), ("waypoints", "processes")]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("preset,layout", BY_LAYOUT, ids=[f"{p}-{lay}" for p, lay in BY_LAYOUT])
 def test_every_preset_runs_on_the_graph_equal_to_the_offline_runner(tmp_path, preset, layout):
     out = tmp_path / "run"
@@ -326,6 +327,7 @@ def test_every_preset_runs_on_the_graph_equal_to_the_offline_runner(tmp_path, pr
         assert m["published"][topic] == (300 if disturbed else 0)
 
 
+@pytest.mark.slow
 def test_analysis_of_a_disturbed_bag_names_the_scenario_and_plots_wind_and_disturbance(tmp_path):
     out = tmp_path / "run"
     res = subprocess.run([PYTHON, str(ROOT / "scripts" / "launch.py"), "--composed", "--config", str(BASE), "--config",
