@@ -205,6 +205,17 @@ def test_tick_inputs_ignore_a_rejected_message_and_go_on():
         inputs.offer(REFERENCE.name, good(REFERENCE.name, 0))
 
 
+def test_a_final_report_counts_the_messages_each_input_holds_for_ticks_not_computed():
+    schedule = TickSchedule(1000.0, 500.0)  # a position tick every 2 ms
+    inputs = TickInputs(schedule, ROLE[POSITION_CONTROLLER].needs(schedule.decimation), (ODOM.name, REFERENCE.name))
+    for stamp in (0, 2 * MS):
+        assert inputs.offer(REFERENCE.name, good(REFERENCE.name, stamp)) is None
+    held = hs.final_values({}, 0, 0.0, 0.0, inputs.inputs.held())
+    assert (held[hs.HELD + ODOM.name], held[hs.HELD + REFERENCE.name]) == (0, 2)  # the odometry never came
+    assert inputs.offer(ODOM.name, good(ODOM.name, 0)) is not None  # tick 0 computed: its messages go
+    assert inputs.inputs.held() == {ODOM.name: 0, REFERENCE.name: 1}
+
+
 # ---------------------------------------------------------------- a starved lockstep aborts naming why
 def spin_until(executor, done, timeout=900.0) -> None:  # a hang guard only (as the launches: a loaded machine)
     end = time.monotonic() + timeout
@@ -282,6 +293,8 @@ def test_a_controller_warns_of_an_identical_copy_and_computes_from_the_first(ctx
         g.pub[REFERENCE.name].publish(ref)
         g.pub[REFERENCE.name].publish(ref)  # the same bytes again: nothing to choose between
         g.spin_until(lambda: g.diagnostics)
+        finals = node.final_values()
+        assert (finals[hs.HELD + REFERENCE.name], finals[hs.HELD + ODOM.name]) == (1, 0)  # waits for the odometry
         g.pub[ODOM.name].publish(good(ODOM.name, 0))
         g.spin_until(lambda: g.got[ACCEL_CMD.name])
         (status,) = g.warnings()

@@ -77,6 +77,7 @@ class GraphNode(CheckedParameters, Node):
         self.finished = False
         self.exit_code = 0
         self.ticks = 0
+        self.tick_inputs: TickInputs | None = None  # subscribe_ticks's
         self.compute_s = 0.0
         self.compute_max_s = 0.0
         self._tick_start = 0.0
@@ -182,7 +183,8 @@ class GraphNode(CheckedParameters, Node):
         role = ROLE[self.get_name()]
         measured = role.measured(measures)
         topics = tuple(dict.fromkeys((*role.inputs, *role.between, *measured)))
-        inputs = TickInputs(schedule, role.needs(schedule.decimation, measured), [t.name for t in topics])
+        inputs = self.tick_inputs = TickInputs(schedule, role.needs(schedule.decimation, measured),
+                                               [t.name for t in topics])
         for topic in topics:
             def on_message(data: bytes, name: str = topic.name) -> None:
                 try:
@@ -260,7 +262,8 @@ class GraphNode(CheckedParameters, Node):
         return {name: pub.count for name, pub in self.publishers_by_topic.items()}
 
     def final_values(self) -> dict[str, Any]:
-        values = hs.final_values(self.published(), self.ticks, self.compute_s, self.compute_max_s)
+        held = self.tick_inputs.inputs.held() if self.tick_inputs is not None else None
+        values = hs.final_values(self.published(), self.ticks, self.compute_s, self.compute_max_s, held)
         values["rejected"] = self.rejected
         values["intrusions"] = self.intrusions
         return values

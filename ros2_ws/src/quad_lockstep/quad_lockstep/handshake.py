@@ -50,6 +50,7 @@ JOINED = "lockstep running"
 """What a node prints on stdout (``[<node>] lockstep running``) when it sees the simulator's
 ``running``: the launcher's sign that an external simulator joined (quad_launcher.supervisor)."""
 PUB, MATCHED, SUBS = "pub.", "matched.", "subs."
+HELD = "held."  # a node's ``final`` key: input messages of each topic still waiting for their tick
 RECORDS = "records"  # the recorder's ``ready`` key: the graph topics it records, comma-separated
 
 
@@ -99,9 +100,12 @@ def start_blockers(reports: Mapping[str, Mapping[str, str]], expected: Iterable[
     return blockers
 
 
-def final_values(published: Mapping[str, int], ticks: int, compute_s: float, compute_max_s: float) -> dict:
-    """A node's ``final`` report: its published counts, the ticks it computed and their cost."""
+def final_values(published: Mapping[str, int], ticks: int, compute_s: float, compute_max_s: float,
+                 held: Mapping[str, int] | None = None) -> dict:
+    """A node's ``final`` report: its published counts, the ticks it computed and their cost, and
+    the input messages it ``held`` for ticks it did not compute (if it has inputs)."""
     values: dict = {PUBLISHED + topic: n for topic, n in published.items()}
+    values.update({HELD + topic: n for topic, n in (held or {}).items()})
     values.update(ticks=ticks, compute_total_s=compute_s, compute_max_us=compute_max_s * 1e6,
                   compute_mean_us=compute_s / ticks * 1e6 if ticks else 0.0)
     return values

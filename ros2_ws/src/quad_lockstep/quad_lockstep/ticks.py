@@ -81,6 +81,11 @@ class StampedInputs:
                                   f"(oldest stamped {min(waiting)} ns): an input is missing", stamp)
         waiting[stamp] = data
 
+    def held(self) -> dict[str, int]:
+        """Messages each topic holds for ticks not computed yet: after a run stopped at a tick, the
+        topics at 0 are the inputs that never came."""
+        return {topic: len(waiting) for topic, waiting in self._waiting.items()}
+
     def take(self, stamp: int, topics: Iterable[str]) -> list[bytes] | None:
         out = []
         for topic in topics:
