@@ -77,7 +77,7 @@ class GraphNode(CheckedParameters, Node):
         self.finished = False
         self.exit_code = 0
         self.ticks = 0
-        self.tick_inputs: TickInputs | None = None  # subscribe_ticks's
+        self.tick_inputs: TickInputs | None = None  # the inputs of this node's ticks (subscribe_ticks)
         self.compute_s = 0.0
         self.compute_max_s = 0.0
         self._tick_start = 0.0
