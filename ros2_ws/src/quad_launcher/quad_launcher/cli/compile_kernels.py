@@ -9,8 +9,8 @@ kernels: the six of a one-process-per-node run spend about 64 s of CPU so, where
 process compiles them in about 53 s. This command fills the cache in two processes, each compiling
 kernels the other does not: a composed graph runs ten ticks (the plant, the config's laws, the
 codecs, the composed steps) while this process compiles the offline runner's loop and flies, ten
-ticks each, the laws of quad_offline.experiments.LAWS with another position controller; the laws
-that share the graph's fly once it has ended, from the cache. Once it has finished for these
+ticks each, the laws of quad_offline.experiments.LAWS whose position and attitude controllers both
+differ from the graph's; the laws that share one with it fly once it has ended, from the cache. Once it has finished for these
 sources it returns at once (a mark in the cache's directory). scripts/test.sh runs it before the
 suite. Exit status 0, or 1 with the failing step's last lines on stderr.
 """
